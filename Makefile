@@ -1,0 +1,32 @@
+# tether — the two commands a fresh machine needs are `make run` and `make test`.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+# The pinned CPU torch is installed first so that the open `torch>=2.2` range in
+# pyproject.toml is already satisfied and pip never pulls a multi-GB CUDA build.
+TORCH_PIN := torch==2.13.0
+CONFIG ?= configs/default.yaml
+
+.PHONY: run test bench lint clean
+
+$(BIN)/tether: pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q $(TORCH_PIN)
+	$(BIN)/python -m pip install -q -e '.[dev]'
+	touch $(BIN)/tether
+
+run: $(BIN)/tether
+	$(BIN)/tether run --config $(CONFIG)
+
+test: $(BIN)/tether
+	$(BIN)/python -m pytest
+
+bench: $(BIN)/tether
+	$(BIN)/python -m bench.all
+
+lint: $(BIN)/tether
+	$(BIN)/ruff check .
+
+clean:
+	rm -rf $(VENV) runs *.egg-info

@@ -1,0 +1,1 @@
+"""tether learner server: policies, replay memory, training, checkpoints (no Box2D)."""

@@ -1,0 +1,80 @@
+"""The experiment-level choices that travel from learner to simulator.
+
+The learner directs the experiment (SPEC §3): it sends ``WorldSettings`` once in the handshake
+and one ``EpisodeSpec`` per episode. They live in ``protocol`` because they are wire types; the
+physics constants that are not experiment choices (masses, traction) stay in ``sim_server``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+Scenario = Literal["open", "cylinders", "gate"]
+
+#: Smallest gate opening, four cylinder diameters (SPEC §1, Scenarios).
+GATE_MIN_OPENING_M = 4.0
+#: An opening this wide spans the whole arena height: no wall in effect.
+GATE_OPEN_M = 10.0
+MAX_ROBOTS_PER_ENV = 64
+MAX_OBSTACLES = 64
+
+
+@dataclass(frozen=True)
+class WorldSettings:
+    """Variants of the world that an experiment may select (SPEC §1)."""
+
+    proximity: Literal["paper", "original"] = "paper"
+    """paper: 2 m rays, exponential fade; original: 1 m rays, reading exp(-d)."""
+    goal: Literal["random", "fixed"] = "random"
+    """random: goal drawn per episode; fixed: goal at (4.5, 0) as the original setup."""
+    proximity_penalty: Literal["paper", "original"] = "paper"
+    """paper: reward subtracts mean(p); original: subtracts 0.1 * sum(p)."""
+    success_radius_m: float = 2.0
+    """Episode succeeds when the cylinder centre is closer than this to the goal."""
+    max_ticks: int = 4500
+    """Time limit in control ticks (0.1 s each); reaching it is a truncation."""
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.success_radius_m < 20.0:
+            raise ValueError(f"success_radius_m must be in (0, 20) m, got {self.success_radius_m}")
+        if not 1 <= self.max_ticks <= 1_000_000:
+            raise ValueError(f"max_ticks must be in [1, 1000000], got {self.max_ticks}")
+
+
+@dataclass(frozen=True)
+class EpisodeSpec:
+    """One episode for one environment: its layout is a pure function of these fields."""
+
+    env: int
+    """Index of the environment inside the simulator process, 0 … n_envs-1."""
+    seed: int
+    """Episode seed, 0 … 2**63-1: cylinder, goal, attachment offset, obstacles, failures."""
+    robots: int
+    """Number of robots attached to the cylinder."""
+    scenario: Scenario = "open"
+    obstacles: int = 0
+    """cylinders scenario: number of static 0.5 m discs."""
+    gate_opening_m: float = GATE_OPEN_M
+    """gate scenario: width of the one opening in the wall, m."""
+    failure_max_fraction: float = 0.0
+    """Up to floor(fraction * robots) robots fail at a tick ~ U[0, 2250)."""
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.env < 65536:
+            raise ValueError(f"env must be in [0, 65535], got {self.env}")
+        if not 0 <= self.seed < 2**63:
+            raise ValueError(f"seed must be in [0, 2**63), got {self.seed}")
+        if not 1 <= self.robots <= MAX_ROBOTS_PER_ENV:
+            raise ValueError(f"robots must be in [1, {MAX_ROBOTS_PER_ENV}], got {self.robots}")
+        if not 0 <= self.obstacles <= MAX_OBSTACLES:
+            raise ValueError(f"obstacles must be in [0, {MAX_OBSTACLES}], got {self.obstacles}")
+        if not GATE_MIN_OPENING_M <= self.gate_opening_m <= GATE_OPEN_M:
+            raise ValueError(
+                f"gate_opening_m must be in [{GATE_MIN_OPENING_M}, {GATE_OPEN_M}], "
+                f"got {self.gate_opening_m}"
+            )
+        if not 0.0 <= self.failure_max_fraction <= 1.0:
+            raise ValueError(
+                f"failure_max_fraction must be in [0, 1], got {self.failure_max_fraction}"
+            )

@@ -1,0 +1,1 @@
+"""tether simulator process: Box2D world, drive, sensing, reward and scenarios (no torch)."""

@@ -1,0 +1,1 @@
+"""tether command line and process orchestration."""
