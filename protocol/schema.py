@@ -53,18 +53,21 @@ def to_dict(obj: Any) -> Any:
     return obj
 
 
-def replace_path(obj: T, dotted: str, value: Any) -> T:
+def replace_path(obj: T, dotted: str, value: Any, path: str = "") -> T:
     """Return ``obj`` with the field at ``a.b.c`` set to plain ``value`` (checked like YAML)."""
     head, _, rest = dotted.partition(".")
+    key = _join(path, head)
     names = {f.name for f in dataclasses.fields(obj)}
     if head not in names:
-        raise SchemaError(f"{dotted}: unknown key (allowed: {', '.join(sorted(names))})")
-    current = getattr(obj, head)
+        raise SchemaError(f"{key}: unknown key (allowed: {', '.join(sorted(names))})")
     if rest:
-        new = replace_path(current, rest, value)
+        new = replace_path(getattr(obj, head), rest, value, key)
     else:
-        new = _convert(get_type_hints(type(obj))[head], value, head)
-    return dataclasses.replace(obj, **{head: new})
+        new = _convert(get_type_hints(type(obj))[head], value, key)
+    try:
+        return dataclasses.replace(obj, **{head: new})
+    except (ValueError, TypeError) as err:
+        raise SchemaError(f"{path or type(obj).__name__}: {err}") from None
 
 
 def _convert(hint: Any, value: Any, key: str) -> Any:
@@ -89,6 +92,10 @@ def _convert(hint: Any, value: Any, key: str) -> Any:
             except SchemaError as err:
                 errors.append(str(err))
         raise SchemaError(errors[0])
+    if origin is dict:
+        if not isinstance(value, Mapping) or not all(isinstance(k, str) for k in value):
+            raise SchemaError(f"{key}: expected a mapping with string keys, got {_kind(value)}")
+        return dict(value)
     if origin is tuple:
         if not isinstance(value, list | tuple):
             raise SchemaError(f"{key}: expected a list, got {_kind(value)}")
@@ -97,7 +104,7 @@ def _convert(hint: Any, value: Any, key: str) -> Any:
             return tuple(_convert(args[0], v, f"{key}[{i}]") for i, v in enumerate(value))
         if len(args) != len(value):
             raise SchemaError(f"{key}: expected {len(args)} values, got {len(value)}")
-        return tuple(_convert(a, v, f"{key}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
+        return tuple(_convert(a, v, f"{key}[{i}]") for i, (a, v) in enumerate(zip(args, value, strict=True)))
     if hint is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise SchemaError(f"{key}: expected a number, got {_kind(value)}")

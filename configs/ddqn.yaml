@@ -1,0 +1,16 @@
+# ddqn on the open arena with 4 robots: the paper's setting (SPEC §2), 1,000 episodes.
+# Hyperparameters are the paper's defaults (learner/dqn.py); override them under `algorithm:`.
+name: ddqn-open-4
+seed: 0
+policy: ddqn
+message_log: false
+episodes:
+  count: 1000
+  robots: 4
+  scenario: open
+sims:
+  processes: 1
+  envs: 1
+training:
+  updates_per_env_tick: 1.0
+  checkpoint_every_episodes: 10

@@ -1,0 +1,191 @@
+"""The experiment configuration: what the learner directs, loaded strictly from YAML.
+
+Every random draw of a run flows from ``ExperimentConfig.seed``. Unknown keys and bad values are
+refused with the dotted key and the allowed values (``protocol.schema``). The resolved config is
+written into every run directory.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+from urllib.parse import urlsplit
+
+import yaml
+
+from protocol.schema import SchemaError, from_dict, replace_path, to_dict
+from protocol.world import GATE_MIN_OPENING_M, GATE_OPEN_M, Scenario, WorldSettings
+
+PolicyName = Literal["random", "baseline", "dqn", "ddqn", "ddpg", "td3"]
+LEARNING_POLICIES = ("dqn", "ddqn", "ddpg", "td3")
+LOOPBACK_HOSTS = ("127.0.0.1", "localhost", "::1", "[::1]")
+
+
+class ConfigError(ValueError):
+    """A configuration the run cannot use; the message names the key."""
+
+
+@dataclass(frozen=True)
+class GateCurriculum:
+    """Shrinking gate opening (SPEC §1: 10 m down by 0.5 m every 50 episodes to 4 m)."""
+
+    enabled: bool = False
+    """When on, the gate opening follows this schedule instead of ``episodes.gate_opening_m``."""
+    start_m: float = GATE_OPEN_M
+    """Opening at episode 0, m."""
+    end_m: float = GATE_MIN_OPENING_M
+    """Smallest opening, m."""
+    step_m: float = 0.5
+    """Shrink per stage, m."""
+    every_episodes: int = 50
+    """Episodes per stage."""
+
+    def opening_m(self, episode: int) -> float:
+        """Opening for training episode ``episode`` (0-based)."""
+        shrunk = self.start_m - self.step_m * (episode // self.every_episodes)
+        return max(self.end_m, shrunk)
+
+
+@dataclass(frozen=True)
+class EpisodePlan:
+    """Which episodes the learner hands out."""
+
+    count: int = 20
+    """Episodes to run in total, over all simulators."""
+    robots: int = 4
+    """Robots attached to the cylinder in each episode."""
+    scenario: Scenario = "open"
+    obstacles: int = 0
+    """cylinders scenario: number of static discs."""
+    gate_opening_m: float = GATE_OPEN_M
+    """gate scenario: opening width when the curriculum is off, m."""
+    gate_curriculum: GateCurriculum = field(default_factory=GateCurriculum)
+    failure_max_fraction: float = 0.0
+    """Up to this share of the robots fail during an episode (SPEC failures scenario)."""
+    seed_stream: Literal["train", "validation", "test"] = "train"
+    """Which disjoint family of episode seeds to draw from (see learner.seeds)."""
+
+
+@dataclass(frozen=True)
+class SimulatorPlan:
+    """The simulator processes `tether run` starts."""
+
+    processes: int = 1
+    """Simulator processes, each connecting to the learner."""
+    envs: int = 1
+    """Environments stepped together in each simulator process."""
+
+
+@dataclass(frozen=True)
+class TrainingPlan:
+    """How the learner trains when the policy is a learning algorithm (SPEC §2)."""
+
+    updates_per_env_tick: float = 1.0
+    """Learning updates per environment tick; 1 is the paper, below 1 the throughput mode."""
+    checkpoint_every_episodes: int = 10
+    """Weights are saved to RUN_DIR/checkpoints every this many finished episodes."""
+    device: Literal["auto", "cpu", "cuda"] = "auto"
+    """Where the networks live; auto takes a GPU when torch sees one."""
+    torch_threads: int = 1
+    """CPU threads torch may use; 1 leaves a core to the simulator (MEASURED.md)."""
+    tensorboard: bool = True
+    """Write per-episode scalars to RUN_DIR/tensorboard."""
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """One run: the learner's endpoint, the policy, the world and the episodes."""
+
+    name: str = "run"
+    """Run name; the run directory is ``runs_dir/name``."""
+    runs_dir: str = "runs"
+    """Folder that holds run directories."""
+    seed: int = 0
+    """Root of every random draw in the run."""
+    endpoint: str = "tcp://127.0.0.1:0"
+    """Learner's ZeroMQ bind address; port 0 picks a free one (written to RUN_DIR/endpoint)."""
+    policy: PolicyName = "baseline"
+    """random, baseline: fixed policies; dqn, ddqn, ddpg, td3: train that algorithm."""
+    algorithm: dict[str, Any] = field(default_factory=dict)
+    """Overrides of the algorithm's paper defaults (learner/dqn.py DQNConfig, td3.py TD3Config)."""
+    training: TrainingPlan = field(default_factory=TrainingPlan)
+    checkpoint: str | None = None
+    """Act greedily with this checkpoint's weights and learn nothing (evaluation)."""
+    action_max_cm_s: float = 0.1
+    """Largest wheel-speed change per tick, cm/s (SPEC Actions; 1.0 is the original setup)."""
+    progress_bar: bool = True
+    """Show episodes, moving success rate, exploration and ticks/s while running."""
+    message_log: bool = True
+    """Write every message the learner sends and receives to RUN_DIR/messages.tlog."""
+    world: WorldSettings = field(default_factory=WorldSettings)
+    episodes: EpisodePlan = field(default_factory=EpisodePlan)
+    sims: SimulatorPlan = field(default_factory=SimulatorPlan)
+    idle_timeout_s: float = 60.0
+    """A simulator silent for this long is dropped and its unfinished episodes are re-issued."""
+
+    def __post_init__(self) -> None:
+        _check_endpoint(self.endpoint)
+        _check_positive(self, ("episodes.count", "episodes.robots", "sims.processes", "sims.envs"))
+        if self.policy in LEARNING_POLICIES:
+            from learner.algorithms import default_config
+
+            default_config(self.policy, self.algorithm)
+        elif self.algorithm:
+            raise ValueError(f"algorithm: only the learning policies take settings, not {self.policy}")
+        if self.training.updates_per_env_tick <= 0:
+            raise ValueError("training.updates_per_env_tick must be > 0")
+        if self.episodes.scenario == "cylinders" and self.episodes.obstacles < 1:
+            raise ValueError("episodes.obstacles must be >= 1 for the cylinders scenario")
+
+    @property
+    def run_dir(self) -> Path:
+        return Path(self.runs_dir) / self.name
+
+
+def load_config(path: str | Path | None, overrides: dict[str, Any] | None = None) -> ExperimentConfig:
+    """Read a YAML file (or the defaults), then apply dotted ``key: value`` overrides."""
+    data: Any = {}
+    if path is not None:
+        try:
+            data = yaml.safe_load(Path(path).read_text()) or {}
+        except OSError as err:
+            raise ConfigError(f"cannot read config {path}: {err.strerror}") from None
+        except yaml.YAMLError as err:
+            raise ConfigError(f"config {path} is not valid YAML: {err}") from None
+    try:
+        config = from_dict(ExperimentConfig, data)
+        for key, value in (overrides or {}).items():
+            config = replace_path(config, key, value)
+        return config
+    except SchemaError as err:
+        raise ConfigError(f"{path or 'config'}: {err}") from None
+
+
+def dump_config(config: ExperimentConfig) -> str:
+    """The resolved config as YAML, as it is written into the run directory."""
+    return yaml.safe_dump(to_dict(config), sort_keys=False)
+
+
+def _check_endpoint(endpoint: str) -> None:
+    parts = urlsplit(endpoint)
+    if parts.scheme == "ipc":
+        return
+    if parts.scheme != "tcp" or not parts.hostname:
+        raise ValueError(f"endpoint must be tcp://HOST:PORT or ipc://PATH, got {endpoint!r}")
+    host = parts.hostname
+    if host not in LOOPBACK_HOSTS and not host.startswith("127."):
+        raise ValueError(
+            f"endpoint {endpoint!r} is not loopback: tether binds to loopback only, because the "
+            "wire carries no authentication yet"
+        )
+
+
+def _check_positive(config: ExperimentConfig, keys: tuple[str, ...]) -> None:
+    for key in keys:
+        value: Any = config
+        for part in key.split("."):
+            value = getattr(value, part)
+        if value < 1:
+            raise ValueError(f"{key} must be >= 1, got {value}")
+

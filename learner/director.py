@@ -1,0 +1,69 @@
+"""The experiment director: which episode each environment runs next.
+
+The learner, not the simulator, decides the experiment (SPEC §3). Episodes are numbered in the
+order they are handed out; an episode's spec is a pure function of the plan, the run seed and
+its number, so an episode lost with its simulator is handed out again unchanged.
+"""
+
+from __future__ import annotations
+
+import heapq
+
+from learner.config import EpisodePlan
+from learner.seeds import episode_seed
+from protocol.world import EpisodeSpec
+
+
+class Director:
+    """Hands out episode numbers 0 … count-1 and knows when all have finished."""
+
+    def __init__(self, plan: EpisodePlan, run_seed: int) -> None:
+        self.plan = plan
+        self.run_seed = run_seed
+        self.finished = 0
+        self._next = 0
+        self._returned: list[int] = []  # aborted episodes, handed out again first (lowest first)
+        self._running: set[int] = set()
+
+    @property
+    def complete(self) -> bool:
+        """Every episode of the plan has finished."""
+        return self.finished >= self.plan.count
+
+    def next_episode(self, env: int) -> tuple[int, EpisodeSpec] | None:
+        """The next episode for environment ``env``, or None when none is left to hand out."""
+        if self._returned:
+            index = heapq.heappop(self._returned)
+        elif self._next < self.plan.count:
+            index = self._next
+            self._next += 1
+        else:
+            return None
+        self._running.add(index)
+        return index, self.spec(index, env)
+
+    def spec(self, index: int, env: int) -> EpisodeSpec:
+        """The layout of episode ``index``, as run in environment ``env``."""
+        plan = self.plan
+        opening = plan.gate_opening_m
+        if plan.gate_curriculum.enabled:
+            opening = plan.gate_curriculum.opening_m(index)
+        return EpisodeSpec(
+            env=env,
+            seed=episode_seed(plan.seed_stream, self.run_seed, index),
+            robots=plan.robots,
+            scenario=plan.scenario,
+            obstacles=plan.obstacles,
+            gate_opening_m=opening,
+            failure_max_fraction=plan.failure_max_fraction,
+        )
+
+    def episode_finished(self, index: int) -> None:
+        self._running.discard(index)
+        self.finished += 1
+
+    def episode_aborted(self, index: int) -> None:
+        """The episode's simulator vanished: hand the same episode out again."""
+        if index in self._running:
+            self._running.discard(index)
+            heapq.heappush(self._returned, index)

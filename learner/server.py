@@ -1,0 +1,262 @@
+"""The learner server: binds the endpoint, serves simulators, directs episodes, answers ticks.
+
+One ROUTER socket serves any number of simulator processes. Each simulator speaks in strict
+turns (protocol.messages), so the server answers every message it receives with exactly one
+message, right away; work that need not delay the simulator (learning updates) runs after the
+answer is sent, while the simulator steps its physics.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import zmq
+from protocol.codec import ProtocolError, decode, encode
+from protocol.log import MessageLogWriter
+
+from learner.controller import Controller
+from learner.director import Director
+from learner.metrics import Sinks
+from learner.records import EpisodeRecord
+from protocol.messages import Act, EnvStatus, Goodbye, Hello, Step, Welcome
+from protocol.world import EpisodeSpec, WorldSettings
+
+POLL_MS = 200
+ACTING = np.array([s in (EnvStatus.FIRST, EnvStatus.RUNNING) for s in EnvStatus])
+
+
+@dataclass
+class Episode:
+    """An episode running in one environment of one simulator."""
+
+    index: int
+    spec: EpisodeSpec
+    started: float
+    return_sum: float = 0.0
+
+
+@dataclass
+class SimSession:
+    """What the server knows about one connected simulator process."""
+
+    name: str
+    n_envs: int
+    next_seq: int = 0
+    last_seen: float = 0.0
+    episodes: list[Episode | None] = field(default_factory=list)
+
+
+class LearnerServer:
+    """Serves simulators until the director's plan is complete."""
+
+    def __init__(
+        self,
+        *,
+        endpoint: str,
+        run_id: str,
+        world: WorldSettings,
+        director: Director,
+        controller: Controller,
+        records: Sinks,
+        idle_timeout_s: float,
+        message_log: MessageLogWriter | None = None,
+    ) -> None:
+        self.run_id = run_id
+        self.world = world
+        self.director = director
+        self.controller = controller
+        self.records = records
+        self.idle_timeout_s = idle_timeout_s
+        self.message_log = message_log
+        self.sessions: dict[bytes, SimSession] = {}
+        self.stats: Counter[str] = Counter()
+        self._context = zmq.Context.instance()
+        self.socket = self._context.socket(zmq.ROUTER)
+        self.socket.setsockopt(zmq.LINGER, 0)
+        self.socket.setsockopt(zmq.ROUTER_MANDATORY, 1)
+        self.socket.bind(endpoint)
+        self.endpoint = self.socket.getsockopt_string(zmq.LAST_ENDPOINT)
+
+    def serve(self) -> None:
+        """Answer simulators until every episode has finished and every simulator has left."""
+        poller = zmq.Poller()
+        poller.register(self.socket, zmq.POLLIN)
+        while not (self.director.complete and not self.sessions):
+            if poller.poll(POLL_MS):
+                self._serve_one()
+            self._drop_silent_sessions()
+
+    def close(self) -> None:
+        self.socket.close(linger=0)
+        if self.message_log is not None:
+            self.message_log.close()
+
+    def write_stats(self, path: Path) -> None:
+        path.write_text(json.dumps(dict(sorted(self.stats.items())), indent=2) + "\n")
+
+    # -- one message in, one message out ------------------------------------------------
+
+    def _serve_one(self) -> None:
+        frames = self.socket.recv_multipart(copy=True)
+        self.stats["messages_in"] += 1
+        if len(frames) != 2:
+            # A DEALER sends exactly [identity, payload]; anything else has no one to answer.
+            self.stats["errors.malformed"] += 1
+            return
+        identity, payload = frames
+        self._log("in", identity, payload)
+        try:
+            reply = self._handle(identity, decode(payload))
+        except ProtocolError as err:
+            self.stats[f"errors.{err.code}"] += 1
+            reply = err.to_message()
+        self._send(identity, reply)
+        if isinstance(reply, Act):
+            self.controller.after_reply()
+
+    def _send(self, identity: bytes, message) -> None:
+        payload = encode(message)
+        try:
+            self.socket.send_multipart([identity, payload])
+        except zmq.ZMQError:  # the peer is gone (ROUTER_MANDATORY); its session times out
+            self.stats["send_failures"] += 1
+            return
+        self.stats["messages_out"] += 1
+        self._log("out", identity, payload)
+
+    def _log(self, direction: str, identity: bytes, payload: bytes) -> None:
+        if self.message_log is not None:
+            self.message_log.write(direction, identity, payload)
+
+    def _handle(self, identity: bytes, message):
+        now = time.monotonic()
+        session = self.sessions.get(identity)
+        if isinstance(message, Hello):
+            if session is not None:
+                self._abort_session(identity, "said Hello again")
+            self.sessions[identity] = SimSession(
+                name=message.sim_name,
+                n_envs=message.n_envs,
+                last_seen=now,
+                episodes=[None] * message.n_envs,
+            )
+            return Welcome(run_id=self.run_id, world=self.world)
+        if session is None:
+            raise ProtocolError("unknown_peer", f"{type(message).__name__} before Hello")
+        session.last_seen = now
+        if isinstance(message, Goodbye):
+            self._abort_session(identity, f"left: {message.reason}")
+            return Goodbye(reason="bye")
+        if isinstance(message, Step):
+            return self._handle_step(session, identity, message)
+        raise ProtocolError("out_of_turn", f"a simulator does not send {type(message).__name__}")
+
+    def _handle_step(self, session: SimSession, identity: bytes, step: Step):
+        if step.seq != session.next_seq:
+            raise ProtocolError(
+                "out_of_turn", f"step.seq: expected {session.next_seq}, got {step.seq}", step.seq
+            )
+        if len(step.status) != session.n_envs:
+            raise ProtocolError(
+                "bad_field",
+                f"step.status: simulator declared {session.n_envs} envs, sent {len(step.status)}",
+                step.seq,
+            )
+        self._check_layout(session, step)
+        session.next_seq = step.seq + 1
+        self._account(session, step)
+        acting = np.repeat(ACTING[step.status], step.robots)
+        actions = self.controller.actions(session.name, step, acting)
+        resets = self._resets(session, step)
+        if not resets and not any(session.episodes):
+            # Nothing left to hand out: release the simulator rather than let it spin idle.
+            del self.sessions[identity]
+            self.controller.forget(session.name)
+            return Goodbye(reason="run complete")
+        return Act(seq=step.seq, actions=actions, resets=tuple(resets))
+
+    def _check_layout(self, session: SimSession, step: Step) -> None:
+        """A simulator may only report the episodes this server started, with their robots."""
+        for env, status in enumerate(step.status):
+            episode = session.episodes[env]
+            if status == EnvStatus.IDLE:
+                if episode is not None:
+                    raise ProtocolError("bad_field", f"step.status[{env}]: idle mid-episode", step.seq)
+            elif episode is None:
+                raise ProtocolError("bad_field", f"step.status[{env}]: no episode running", step.seq)
+            elif step.robots[env] != episode.spec.robots:
+                raise ProtocolError(
+                    "bad_field",
+                    f"step.robots[{env}]: episode has {episode.spec.robots}, got {step.robots[env]}",
+                    step.seq,
+                )
+
+    def _account(self, session: SimSession, step: Step) -> None:
+        """Add the tick's rewards to each episode and record the episodes that ended."""
+        starts = np.concatenate([[0], np.cumsum(step.robots)])
+        for env, status in enumerate(step.status):
+            episode = session.episodes[env]
+            if episode is None:
+                continue
+            rows = step.reward[starts[env] : starts[env + 1]]
+            episode.return_sum += float(rows.mean())
+            if status == EnvStatus.DONE:
+                self._finish(session, env, episode, step)
+
+    def _finish(self, session: SimSession, env: int, episode: Episode, step: Step) -> None:
+        spec = episode.spec
+        record = EpisodeRecord(
+            episode=episode.index,
+            seed=spec.seed,
+            scenario=spec.scenario,
+            robots=spec.robots,
+            obstacles=spec.obstacles,
+            gate_opening_m=spec.gate_opening_m,
+            failure_max_fraction=spec.failure_max_fraction,
+            sim=session.name,
+            env=env,
+            ticks=int(step.tick[env]),
+            success=bool(step.success[env]),
+            return_mean=episode.return_sum,
+            wall_s=time.monotonic() - episode.started,
+        )
+        self.records.write(record, self.controller.episode_finished(record))
+        self.director.episode_finished(episode.index)
+        session.episodes[env] = None
+        self.stats["episodes_finished"] += 1
+
+    def _resets(self, session: SimSession, step: Step) -> list[EpisodeSpec]:
+        resets = []
+        for env in range(session.n_envs):
+            if session.episodes[env] is not None:
+                continue
+            handed = self.director.next_episode(env)
+            if handed is None:
+                break
+            index, spec = handed
+            session.episodes[env] = Episode(index=index, spec=spec, started=time.monotonic())
+            resets.append(spec)
+        return resets
+
+    # -- simulators that leave or fall silent ---------------------------------------------
+
+    def _abort_session(self, identity: bytes, why: str) -> None:
+        session = self.sessions.pop(identity)
+        for episode in session.episodes:
+            if episode is not None:
+                self.director.episode_aborted(episode.index)
+                self.stats["episodes_aborted"] += 1
+        self.controller.forget(session.name)
+        self.stats["sessions_ended"] += 1
+        print(f"learner: simulator {session.name} {why}", flush=True)
+
+    def _drop_silent_sessions(self) -> None:
+        deadline = time.monotonic() - self.idle_timeout_s
+        for identity in [i for i, s in self.sessions.items() if s.last_seen < deadline]:
+            self._abort_session(identity, f"silent for {self.idle_timeout_s:.0f} s, dropped")
+

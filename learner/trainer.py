@@ -1,0 +1,169 @@
+"""Training through the pipeline: turn each Step into transitions, act, learn after replying.
+
+One network acts for every robot of every environment (centralised training, decentralised
+execution, SPEC §2). A transition is (a live robot's observation, its action, its reward, its
+next observation); it is stored only when the robot was alive at both ends, so a failed robot
+teaches nothing. A time-out is stored as truncated, not terminated, so bootstrapping goes on.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from learner.algorithms import Algorithm, Device, make_algorithm
+from learner.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from learner.records import EpisodeRecord
+from learner.replay import ReplayBuffer
+from protocol.messages import EnvStatus, Step
+
+CONTINUING = (EnvStatus.RUNNING, EnvStatus.DONE)
+
+
+@dataclass
+class Pending:
+    """One simulator's last observations and the actions taken on them, per env."""
+
+    starts: np.ndarray  # row offset of each env in the last Step
+    status: np.ndarray
+    obs: np.ndarray
+    actions: np.ndarray
+    alive: np.ndarray
+
+
+@dataclass
+class LossMeter:
+    """Mean of the learning losses since the last episode ended."""
+
+    total: float = 0.0
+    count: int = 0
+    last: dict[str, float] = field(default_factory=dict)
+
+    def add(self, metrics: dict[str, float]) -> None:
+        self.last = metrics
+        self.total += metrics.get("loss", metrics.get("critic_loss", 0.0))
+        self.count += 1
+
+    def take(self) -> float | None:
+        mean = self.total / self.count if self.count else None
+        self.total, self.count = 0.0, 0
+        return mean
+
+
+class TrainingController:
+    """Acts with exploration, fills the replay memory, and runs the learning updates."""
+
+    record_fields = ("loss", "exploration", "learn_steps", "replay_size")
+
+    def __init__(
+        self,
+        algorithm: Algorithm,
+        replay: ReplayBuffer,
+        *,
+        name: str,
+        seed: int,
+        updates_per_env_tick: float,
+        checkpoint_dir: Path,
+        checkpoint_every_episodes: int,
+        config_data: dict[str, Any],
+    ) -> None:
+        self.algorithm = algorithm
+        self.replay = replay
+        self.name = name
+        self.rng = np.random.default_rng(np.random.SeedSequence([seed, 1]))
+        self.updates_per_env_tick = updates_per_env_tick
+        self.checkpoint_dir = checkpoint_dir
+        self.checkpoint_every_episodes = checkpoint_every_episodes
+        self.config_data = config_data
+        self.episodes = 0
+        self.env_ticks = 0
+        self._pending: dict[str, Pending] = {}
+        self._update_credit = 0.0
+        self._losses = LossMeter()
+
+    def actions(self, sim: str, step: Step, acting: np.ndarray) -> np.ndarray:
+        starts = np.concatenate([[0], np.cumsum(step.robots)])
+        self._store(self._pending.get(sim), step, starts)
+        space = self.algorithm.space
+        acted = np.zeros((len(step.obs), *space.action_shape), dtype=space.action_dtype)
+        if acting.any():
+            acted[acting] = self.algorithm.act(step.obs[acting], explore=True)
+        self._pending[sim] = Pending(starts, step.status, step.obs, acted, step.alive)
+        acting_envs = int(np.isin(step.status, (EnvStatus.FIRST, EnvStatus.RUNNING)).sum())
+        self.env_ticks += acting_envs
+        self._update_credit += acting_envs * self.updates_per_env_tick
+        wheel = space.to_wheel_deltas(acted)
+        wheel[~acting] = 0.0
+        return wheel
+
+    def after_reply(self) -> None:
+        learning_starts = self.algorithm.config.learning_starts
+        batch_size = self.algorithm.config.batch_size
+        while self._update_credit >= 1.0:
+            self._update_credit -= 1.0
+            if len(self.replay) < learning_starts:
+                continue
+            self._losses.add(self.algorithm.update(self.replay.sample(batch_size, self.rng)))
+
+    def episode_finished(self, record: EpisodeRecord) -> dict[str, Any]:
+        self.episodes += 1
+        if self.episodes % self.checkpoint_every_episodes == 0:
+            self.save(self.checkpoint_dir / f"episode-{self.episodes:05d}.pt")
+        return {
+            "loss": self._losses.take(),
+            "exploration": self.algorithm.exploration(),
+            "learn_steps": self.algorithm.learn_steps,
+            "replay_size": len(self.replay),
+        }
+
+    def forget(self, sim: str) -> None:
+        self._pending.pop(sim, None)  # a half-written transition is never stored
+
+    def save(self, path: Path) -> None:
+        save_checkpoint(path, {
+            "algorithm_name": self.name,
+            "algorithm": self.algorithm.state_dict(),
+            "config": self.config_data,
+            "episodes": self.episodes,
+            "env_ticks": self.env_ticks,
+        })
+
+    def _store(self, pending: Pending | None, step: Step, starts: np.ndarray) -> None:
+        """Store the transitions that end in ``step``: envs that continued from ``pending``."""
+        if pending is None:
+            return
+        rows_now, rows_before = [], []
+        for env in np.flatnonzero(np.isin(step.status, CONTINUING)):
+            rows_now.append(np.arange(starts[env], starts[env + 1]))
+            rows_before.append(np.arange(pending.starts[env], pending.starts[env + 1]))
+        if not rows_now:
+            return
+        now, before = np.concatenate(rows_now), np.concatenate(rows_before)
+        valid = pending.alive[before] & step.alive[now]
+        now, before = now[valid], before[valid]
+        env_of_row = np.repeat(np.arange(len(step.status)), step.robots)[now]
+        self.replay.add_batch(
+            pending.obs[before],
+            pending.actions[before],
+            step.reward[now],
+            step.obs[now],
+            step.terminated[env_of_row],
+            step.truncated[env_of_row],
+        )
+
+
+def load_trained(path: str | Path, device: Device = "auto") -> Algorithm:
+    """The algorithm saved by ``TrainingController.save``, ready to act as it did then."""
+    payload = load_checkpoint(path)
+    try:
+        name = payload["algorithm_name"]
+        settings = payload["config"]["algorithm"]
+        seed = payload["config"]["seed"]
+    except (KeyError, TypeError):
+        raise CheckpointError(f"{path}: not a tether training checkpoint") from None
+    algorithm = make_algorithm(name, settings, seed, device)
+    algorithm.load_state_dict(payload["algorithm"])
+    return algorithm

@@ -1,0 +1,66 @@
+"""Shared helpers for tests that start real tether processes."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def tether(*args: str, timeout: float = 120.0, check: bool = True) -> subprocess.CompletedProcess:
+    """Run the real `tether` command line in a child process."""
+    result = subprocess.run(
+        [sys.executable, "-m", "tether", *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
+    if check and result.returncode != 0:
+        raise AssertionError(
+            f"tether {' '.join(args)} exited {result.returncode}\n"
+            f"stdout:\n{result.stdout}\nstderr:\n{result.stderr}"
+        )
+    return result
+
+
+def wait_for_file(path: Path, process: subprocess.Popen, timeout: float = 30.0) -> str:
+    """The content of ``path`` once a child has written it; fails if the child dies first."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if path.exists():
+            return path.read_text().strip()
+        if process.poll() is not None:
+            raise AssertionError(f"process exited {process.returncode} before writing {path}")
+        time.sleep(0.02)
+    raise AssertionError(f"{path} not written within {timeout} s")
+
+
+@pytest.fixture
+def learner_process(tmp_path):
+    """Start `tether learn` with extra --set options; stops it (SIGTERM) after the test."""
+    started: list[subprocess.Popen] = []
+
+    def start(*sets: str) -> tuple[subprocess.Popen, str, Path]:
+        run_dir = tmp_path / f"run{len(started)}"
+        argv = [sys.executable, "-m", "tether", "learn", "--run-dir", str(run_dir)]
+        for pair in sets:
+            argv += ["--set", pair]
+        process = subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.PIPE,
+                                   stderr=subprocess.STDOUT, text=True)
+        started.append(process)
+        endpoint = wait_for_file(run_dir / "endpoint", process)
+        return process, endpoint, run_dir
+
+    yield start
+    for process in started:
+        if process.poll() is None:
+            process.terminate()
+        process.wait(timeout=10)

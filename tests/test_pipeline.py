@@ -1,0 +1,187 @@
+"""Integration: real learner and simulator processes over loopback TCP."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from dataclasses import replace
+from urllib.parse import urlsplit
+
+import msgpack
+import numpy as np
+import pytest
+import zmq
+from protocol.codec import decode, encode
+from protocol.log import MessageLogReader, MessageLogWriter
+from sim_server.vec_env import VecEnv
+
+from learner.records import read_records
+from protocol.messages import PROTOCOL_VERSION, Act, Error, Goodbye, Hello, Step, Welcome
+from protocol.world import WorldSettings
+from tests.conftest import ROOT, tether, wait_for_file
+
+SHORT = ["--set", "world.max_ticks=150", "--set", "episodes.robots=3"]
+
+
+@pytest.fixture(scope="module")
+def two_sim_run(tmp_path_factory):
+    """One `tether run` with two simulator processes of two environments each."""
+    run_dir = tmp_path_factory.mktemp("pipeline") / "run"
+    tether("run", "--run-dir", str(run_dir), *SHORT, "--set", "episodes.count=6",
+           "--set", "sims.processes=2", "--set", "sims.envs=2")
+    return run_dir
+
+
+def test_run_records_every_episode_from_both_simulators(two_sim_run):
+    records = read_records(two_sim_run)
+    assert sorted(r["episode"] for r in records) == list(range(6))
+    assert {r["sim"] for r in records} == {"sim-0", "sim-1"}
+    assert all(1 <= r["ticks"] <= 150 and r["robots"] == 3 for r in records)
+    assert all(r["success"] or r["ticks"] == 150 for r in records)
+    summary = json.loads((two_sim_run / "summary.json").read_text())
+    assert summary["episodes"] == 6
+    stats = json.loads((two_sim_run / "stats.json").read_text())
+    assert stats["episodes_finished"] == 6 and not any(k.startswith("errors") for k in stats)
+
+
+def test_replay_verify_passes_on_the_two_simulator_log(two_sim_run):
+    report = json.loads(tether("replay", "verify", str(two_sim_run / "messages.tlog")).stdout)
+    assert report["ok"] and report["simulators"] == 2
+    assert report["steps_compared"] > 100 and report["observations_compared"] > 300
+
+
+def test_replay_verify_catches_a_changed_observation(two_sim_run, tmp_path):
+    source = MessageLogReader(two_sim_run / "messages.tlog")
+    tampered_path = tmp_path / "tampered.tlog"
+    changed = False
+    with MessageLogWriter(tampered_path, source.header) as tampered:
+        for record in source:
+            data = record.data
+            message = decode(data)
+            if not changed and isinstance(message, Step) and len(message.obs) and message.seq > 20:
+                obs = message.obs.copy()
+                obs[0, 4] += np.float32(1e-3)
+                data = encode(replace(message, obs=obs))
+                changed = True
+            tampered.write(record.direction, record.peer, data)
+    result = tether("replay", "verify", str(tampered_path), check=False)
+    assert result.returncode == 1
+    assert "differs in obs" in result.stdout
+
+
+def test_replay_info_and_render(two_sim_run, tmp_path):
+    info = json.loads(tether("replay", "info", str(two_sim_run / "messages.tlog")).stdout)
+    assert len(info["episodes"]) == 6 and all(e["finished"] for e in info["episodes"])
+    out = tmp_path / "episode.png"
+    tether("replay", "render", str(two_sim_run / "messages.tlog"), "--episode", "2", "--out", str(out))
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 10_000
+
+
+def test_eval_prints_a_json_summary():
+    result = tether("eval", "--policy", "baseline", "--robots", "4", "--episodes", "4")
+    summary = json.loads(result.stdout)
+    assert summary["episodes"] == 4
+    assert summary["success_rate"] == summary["successes"] / 4
+    assert summary["successes"] >= 3 and 0 < summary["mean_ticks"] < 4500
+
+
+def test_malformed_messages_get_typed_errors_and_the_learner_keeps_serving(learner_process):
+    process, endpoint, run_dir = learner_process(
+        "episodes.count=1", "episodes.robots=2", "world.max_ticks=30")
+    context = zmq.Context.instance()
+    dealer = context.socket(zmq.DEALER)
+    dealer.setsockopt(zmq.LINGER, 0)
+    dealer.connect(endpoint)
+
+    def ask(payload: bytes):
+        dealer.send(payload)
+        if not dealer.poll(10_000):
+            raise AssertionError("learner did not answer")
+        return decode(dealer.recv())
+
+    step = VecEnv(1, WorldSettings()).initial()
+    hello = Hello(sim_name="probe", n_envs=1, pid=os.getpid())
+    bad_version = msgpack.packb({"v": PROTOCOL_VERSION + 1, "type": "hello", "sim_name": "p",
+                                 "n_envs": 1, "pid": 1})
+    for payload, code in [
+        (b"\xc1 not msgpack", "malformed"),
+        (encode(step), "unknown_peer"),
+        (bad_version, "version"),
+    ]:
+        reply = ask(payload)
+        assert isinstance(reply, Error) and reply.code == code
+    welcome = ask(encode(hello))
+    assert isinstance(welcome, Welcome) and welcome.world.max_ticks == 30
+    assert ask(encode(replace(step, seq=7))).code == "out_of_turn"
+    assert ask(encode(VecEnv(2, welcome.world).initial())).code == "bad_field"
+    envs = VecEnv(1, welcome.world)
+    step = envs.initial()
+    ticks = 0
+    while True:  # the learner still serves a whole episode after all that
+        reply = ask(encode(step))
+        if isinstance(reply, Goodbye):
+            break
+        assert isinstance(reply, Act)
+        step = envs.apply(reply)
+        ticks += 1
+    assert process.wait(timeout=20) == 0
+    assert ticks >= 2
+    stats = json.loads((run_dir / "stats.json").read_text())
+    for code in ("malformed", "unknown_peer", "version", "out_of_turn", "bad_field"):
+        assert stats[f"errors.{code}"] == 1
+    assert stats["episodes_finished"] == 1
+
+
+def test_simulator_without_learner_exits_with_a_clear_message():
+    with socket.socket() as probe:  # a port nobody listens on
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    result = tether("sim", "--endpoint", f"tcp://127.0.0.1:{port}", "--reply-timeout", "1",
+                    check=False, timeout=30)
+    assert result.returncode == 2
+    assert "no answer" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_simulator_refuses_an_unreadable_answer():
+    context = zmq.Context.instance()
+    router = context.socket(zmq.ROUTER)
+    router.setsockopt(zmq.LINGER, 0)
+    port = router.bind_to_random_port("tcp://127.0.0.1")
+    sim = subprocess.Popen([sys.executable, "-m", "sim_server", "--endpoint",
+                            f"tcp://127.0.0.1:{port}", "--reply-timeout", "10"],
+                           cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    try:
+        assert router.poll(20_000)
+        identity, _ = router.recv_multipart()
+        router.send_multipart([identity, b"\x92\x01"])
+        assert sim.wait(timeout=20) == 2
+        assert "unreadable answer" in sim.stderr.read()
+    finally:
+        router.close()
+        if sim.poll() is None:
+            sim.kill()
+
+
+def test_ctrl_c_stops_the_whole_run(tmp_path):
+    run_dir = tmp_path / "run"
+    launcher = subprocess.Popen(
+        [sys.executable, "-m", "tether", "run", "--run-dir", str(run_dir),
+         "--set", "episodes.count=1000", "--set", "sims.processes=2"],
+        cwd=ROOT, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+        text=True)
+    endpoint = wait_for_file(run_dir / "endpoint", launcher)
+    deadline = time.monotonic() + 30
+    while not (run_dir / "episodes.csv").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    os.killpg(launcher.pid, signal.SIGINT)
+    assert launcher.wait(timeout=30) != 0
+    port = urlsplit(endpoint).port
+    with pytest.raises(ConnectionRefusedError), socket.create_connection(("127.0.0.1", port), 1):
+        pass
+    assert (run_dir / "stats.json").exists()  # the learner unwound and wrote its stats
+

@@ -1,0 +1,7 @@
+"""`python -m tether` is `tether`."""
+
+import sys
+
+from tether.cli import main
+
+sys.exit(main())

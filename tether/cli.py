@@ -1,0 +1,224 @@
+"""The `tether` command: every subcommand's arguments are parsed here and nowhere else."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from learner.config import ConfigError, ExperimentConfig, load_config
+
+EVAL_ENVS_MAX = 16
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = _parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args) or 0
+    except (ConfigError, FileExistsError, FileNotFoundError) as err:
+        print(f"tether: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("tether: interrupted", file=sys.stderr)
+        return 130
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="tether", description=__doc__)
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    learn = commands.add_parser("learn", help="run the learner server for one run directory")
+    _config_options(learn)
+    learn.set_defaults(func=_cmd_learn)
+
+    sim = commands.add_parser("sim", help="run a simulator process that serves a learner")
+    sim.add_argument("--endpoint", required=True, help="learner endpoint, e.g. tcp://127.0.0.1:5555")
+    sim.add_argument("--envs", type=int, default=1, help="environments stepped together")
+    sim.add_argument("--name", default="sim", help="name in the learner's records")
+    sim.add_argument("--message-log", help="write every message to this file")
+    sim.add_argument("--reply-timeout", type=float, default=60.0, help="seconds to wait for the learner")
+    sim.set_defaults(func=_cmd_sim)
+
+    run = commands.add_parser("run", help="start a learner and its simulators, wait for the end")
+    _config_options(run)
+    run.set_defaults(func=_cmd_run)
+
+    evaluate = commands.add_parser("eval", help="run a policy on seeded test episodes, print JSON")
+    evaluate.add_argument("--config", help="YAML config to start from (default: built-in)")
+    evaluate.add_argument("--policy", choices=["baseline", "random"], default="baseline")
+    evaluate.add_argument("--checkpoint", help="act greedily with a trained checkpoint instead")
+    evaluate.add_argument("--seed-stream", choices=["test", "validation"], default="test",
+                          help="test: the 500 fixed test worlds; validation: model selection")
+    evaluate.add_argument("--episodes", type=int, default=100)
+    evaluate.add_argument("--robots", type=int, default=4)
+    evaluate.add_argument("--scenario", choices=["open", "cylinders", "gate"], default="open")
+    evaluate.add_argument("--obstacles", type=int, default=None, help="cylinders scenario: discs")
+    evaluate.add_argument("--gate-opening", type=float, default=None, help="gate scenario: width, m")
+    evaluate.add_argument("--failures", type=float, default=0.0, help="max share of robots failing")
+    evaluate.add_argument("--seed", type=int, default=0, help="run seed (test seeds are fixed)")
+    evaluate.add_argument("--sims", type=int, default=1, help="simulator processes")
+    evaluate.add_argument("--envs", type=int, default=None, help="environments per simulator")
+    evaluate.add_argument("--run-dir", type=Path, help="keep the evaluation's run directory here")
+    evaluate.set_defaults(func=_cmd_eval)
+
+    plot = commands.add_parser("plot", help="draw learning curves of one or more run directories")
+    plot.add_argument("run_dirs", type=Path, nargs="+")
+    plot.add_argument("--out", type=Path, help="PNG file (default: RUN_DIR/curves.png)")
+    plot.add_argument("--window", type=int, default=50, help="episodes in the moving mean")
+    plot.set_defaults(func=_cmd_plot)
+
+    replay = commands.add_parser("replay", help="inspect, verify or render a message log")
+    actions = replay.add_subparsers(dest="replay_command", required=True)
+    info = actions.add_parser("info", help="what a log holds")
+    info.add_argument("log", type=Path)
+    info.set_defaults(func=_cmd_replay_info)
+    verify = actions.add_parser("verify", help="re-simulate the log and compare bit for bit")
+    verify.add_argument("log", type=Path)
+    verify.set_defaults(func=_cmd_replay_verify)
+    render = actions.add_parser("render", help="draw an episode's trajectories to a PNG")
+    render.add_argument("log", type=Path)
+    render.add_argument("--episode", type=int, default=0, help="episode number in the log")
+    render.add_argument("--out", type=Path, required=True, help="PNG file to write")
+    render.set_defaults(func=_cmd_replay_render)
+    return parser
+
+
+def _config_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--config", help="YAML config (default: built-in defaults)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a config key, e.g. --set episodes.count=5 (repeatable)")
+    parser.add_argument("--run-dir", type=Path, help="run directory (default: runs/NAME-TIME)")
+
+
+def _overrides(pairs: list[str]) -> dict[str, Any]:
+    overrides = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"--set expects KEY=VALUE, got {pair!r}")
+        overrides[key.strip()] = yaml.safe_load(value)
+    return overrides
+
+
+def _load(args: argparse.Namespace) -> tuple[ExperimentConfig, Path]:
+    config = load_config(args.config, _overrides(args.set))
+    run_dir = args.run_dir or Path(config.runs_dir) / f"{config.name}-{time.strftime('%Y%m%d-%H%M%S')}"
+    return config, run_dir
+
+
+def _cmd_learn(args: argparse.Namespace) -> int:
+    from learner.run import learn
+
+    # SIGTERM (from the launcher) unwinds like Ctrl-C, so records and stats are closed cleanly.
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
+    config, run_dir = _load(args)
+    summary = learn(config, run_dir)
+    print(f"learner: done, {json.dumps(summary)}", flush=True)
+    return 0
+
+
+def _cmd_sim(args: argparse.Namespace) -> int:
+    from sim_server.client import SimOptions, run_simulator
+
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
+    options = SimOptions(endpoint=args.endpoint, name=args.name, envs=args.envs,
+                         reply_timeout_s=args.reply_timeout, message_log=args.message_log)
+    return run_simulator(options)
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    config, run_dir = _load(args)
+    return _launch(args.config, args.set, config, run_dir)
+
+
+def _launch(config_path: str | None, sets: list[str], config: ExperimentConfig, run_dir: Path) -> int:
+    from tether.launch import LaunchError, launch
+
+    learner_args = [*(["--config", config_path] if config_path else []), "--run-dir", str(run_dir)]
+    for pair in sets:
+        learner_args += ["--set", pair]
+    try:
+        launch(learner_args, run_dir, config.sims.processes, config.sims.envs)
+    except LaunchError as err:
+        print(f"tether run: {err}", file=sys.stderr)
+        return 1
+    print(f"tether run: finished, results in {run_dir}", file=sys.stderr)
+    return 0
+
+
+def _cmd_eval(args: argparse.Namespace) -> int:
+    from learner.run import SUMMARY_FILE
+
+    envs = args.envs or min(EVAL_ENVS_MAX, max(1, args.episodes // args.sims))
+    sets = {
+        "name": "eval",
+        "policy": args.policy,
+        "seed": args.seed,
+        "message_log": False,
+        "episodes.count": args.episodes,
+        "episodes.robots": args.robots,
+        "episodes.scenario": args.scenario,
+        "episodes.failure_max_fraction": args.failures,
+        "episodes.seed_stream": args.seed_stream,
+        "checkpoint": args.checkpoint,
+        "sims.processes": args.sims,
+        "sims.envs": envs,
+    }
+    if args.obstacles is not None:
+        sets["episodes.obstacles"] = args.obstacles
+    if args.gate_opening is not None:
+        sets["episodes.gate_opening_m"] = args.gate_opening
+    pairs = [f"{key}={json.dumps(value)}" for key, value in sets.items()]
+    config = load_config(args.config, _overrides(pairs))
+    with tempfile.TemporaryDirectory(prefix="tether-eval-") as scratch:
+        run_dir = args.run_dir or Path(scratch) / "eval"
+        status = _launch(args.config, pairs, config, run_dir)
+        if status != 0:
+            return status
+        summary = json.loads((run_dir / SUMMARY_FILE).read_text())
+    print(json.dumps(summary, indent=2))
+    return 0
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from tether.plot import plot_run
+
+    out = args.out or args.run_dirs[0] / "curves.png"
+    plot_run(args.run_dirs, out, args.window)
+    print(f"tether plot: wrote {out}")
+    return 0
+
+
+def _cmd_replay_info(args: argparse.Namespace) -> int:
+    from tether.replay import describe
+
+    print(json.dumps(describe(args.log), indent=2))
+    return 0
+
+
+def _cmd_replay_verify(args: argparse.Namespace) -> int:
+    from tether.replay import verify
+
+    report = verify(args.log)
+    print(json.dumps(report.as_dict(), indent=2))
+    return 0 if report.ok else 1
+
+
+def _cmd_replay_render(args: argparse.Namespace) -> int:
+    from tether.replay import render_episode
+
+    render_episode(args.log, args.episode, args.out)
+    print(f"tether replay: wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
