@@ -1,0 +1,161 @@
+"""What one learning step and one action cost, on one thread (SPEC §2 networks, batch 100).
+
+    python -m bench.update_bench [--quick]
+
+Prints, as medians:
+  * ms per update of DQN and TD3 with the fused Adam the learners use, against plain Adam, and
+    the ratio (TD3 timed over whole policy cycles, so the delayed actor step is averaged in);
+  * the choices inside an update: replay sampling by fancy indexing (kept) against gathering
+    into preallocated arrays, and the foreach Polyak update (kept) against a per-tensor loop;
+  * µs per batch-1 ``act`` (one robot), greedy and exploring.
+Variants are timed in alternating rounds so that drift on a noisy machine hits them alike.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from collections.abc import Callable
+
+import numpy as np
+import torch
+
+from learner.algorithms import make_algorithm
+from learner.networks import polyak_update
+from learner.replay import Batch, ReplayBuffer
+
+BATCH = 100
+FILL = 100_000
+"""Transitions in the benchmark replay memory (random data; the content does not matter)."""
+
+
+def median_s(fn: Callable[[], object], calls: int) -> float:
+    """Median wall time of one ``fn()`` in seconds."""
+    times = []
+    for _ in range(calls):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def alternate(variants: dict[str, Callable[[], object]], calls: int, rounds: int) -> dict:
+    """Median seconds per call of each variant, over ``rounds`` interleaved rounds."""
+    samples: dict[str, list[float]] = {name: [] for name in variants}
+    for _ in range(rounds):
+        for name, fn in variants.items():
+            samples[name].append(median_s(fn, calls))
+    return {name: statistics.median(values) for name, values in samples.items()}
+
+
+def filled_replay(continuous: bool, rng: np.random.Generator) -> ReplayBuffer:
+    if continuous:
+        replay = ReplayBuffer(FILL, (2,), np.float32)
+        actions = rng.uniform(-1, 1, (FILL, 2)).astype(np.float32)
+    else:
+        replay = ReplayBuffer(FILL, (), np.int64)
+        actions = rng.integers(0, 9, FILL)
+    replay.add_batch(rng.normal(size=(FILL, 31)).astype(np.float32), actions,
+                     rng.normal(size=FILL).astype(np.float32),
+                     rng.normal(size=(FILL, 31)).astype(np.float32),
+                     rng.random(FILL) < 0.01, rng.random(FILL) < 0.01)
+    return replay
+
+
+def plain_adam(algo) -> None:
+    """Replace every optimiser of ``algo`` by an unfused Adam over the same parameters."""
+    for attr, opt in list(vars(algo).items()):
+        if isinstance(opt, torch.optim.Optimizer):
+            group = opt.param_groups[0]
+            setattr(algo, attr, torch.optim.Adam(group["params"], lr=group["lr"], fused=False))
+
+
+def bench_updates(name: str, replay: ReplayBuffer, calls: int, rounds: int) -> None:
+    rng = np.random.default_rng(1)
+    batches = [replay.sample(BATCH, rng) for _ in range(32)]
+    fused = make_algorithm(name, None, seed=0, device="cpu")
+    plain = make_algorithm(name, None, seed=0, device="cpu")
+    plain_adam(plain)
+    cycle = getattr(fused.config, "policy_delay", 1)  # updates per timed call
+    counter = iter(range(10**9))
+
+    def steps(algo) -> Callable[[], None]:
+        def run() -> None:
+            for _ in range(cycle):
+                algo.update(batches[next(counter) % len(batches)])
+        return run
+
+    for algo in (fused, plain):  # warm up allocator and kernels
+        for _ in range(10):
+            steps(algo)()
+    result = alternate({"fused": steps(fused), "plain": steps(plain)}, calls, rounds)
+    f_ms, p_ms = (result[k] / cycle * 1e3 for k in ("fused", "plain"))
+    print(f"{name:5s} update  Adam(fused=True) {f_ms:6.3f} ms   Adam {p_ms:6.3f} ms   "
+          f"plain/fused {p_ms / f_ms:4.2f}")
+
+
+def bench_choices(replay: ReplayBuffer, calls: int, rounds: int) -> None:
+    rng = np.random.default_rng(2)
+    fields = Batch._fields
+    staging = {f: np.empty((BATCH, *getattr(replay, f).shape[1:]), getattr(replay, f).dtype)
+               for f in fields}
+    staged_tensors = Batch(*(torch.from_numpy(staging[f]) for f in fields))
+
+    def sample_preallocated() -> Batch:
+        index = rng.integers(0, len(replay), size=BATCH)
+        for f in fields:
+            np.take(getattr(replay, f), index, axis=0, out=staging[f])
+        return staged_tensors  # aliased: the next call overwrites it
+
+    result = alternate({"fancy": lambda: replay.sample(BATCH, rng),
+                        "preallocated": sample_preallocated}, calls, rounds)
+    print(f"replay sample, batch {BATCH}: fancy indexing {result['fancy'] * 1e6:5.1f} µs   "
+          f"into preallocated arrays {result['preallocated'] * 1e6:5.1f} µs")
+
+    td3 = make_algorithm("td3", None, seed=0, device="cpu")
+    pairs = [(td3.actor_target, td3.actor), (td3.critics_target, td3.critics)]
+
+    @torch.no_grad()
+    def polyak_loop() -> None:
+        for target, source in pairs:
+            for t, s in zip(target.parameters(), source.parameters(), strict=True):
+                t.mul_(1 - 0.005).add_(s, alpha=0.005)
+
+    def polyak_foreach() -> None:
+        for target, source in pairs:
+            polyak_update(target, source, 0.005)
+
+    result = alternate({"foreach": polyak_foreach, "loop": polyak_loop}, calls, rounds)
+    print(f"TD3 Polyak update (actor + 2 critics): foreach lerp {result['foreach'] * 1e6:5.1f} µs"
+          f"   per-tensor loop {result['loop'] * 1e6:5.1f} µs")
+
+
+def bench_act(calls: int, rounds: int) -> None:
+    obs = np.random.default_rng(3).normal(size=(1, 31)).astype(np.float32)
+    for name in ("dqn", "td3"):
+        algo = make_algorithm(name, None, seed=0, device="cpu")
+        result = alternate({"greedy": lambda a=algo: a.act(obs, explore=False),
+                            "explore": lambda a=algo: a.act(obs, explore=True)}, calls, rounds)
+        print(f"{name:5s} act, batch 1: greedy {result['greedy'] * 1e6:5.1f} µs   "
+              f"exploring {result['explore'] * 1e6:5.1f} µs")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer repetitions (~10 s)")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    calls, rounds = (20, 3) if args.quick else (100, 5)
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} thread, batch {BATCH}, "
+          f"medians of {rounds} alternating rounds x {calls} calls")
+    rng = np.random.default_rng(0)
+    bench_updates("dqn", filled_replay(False, rng), calls * 4, rounds)
+    td3_replay = filled_replay(True, rng)
+    bench_updates("td3", td3_replay, calls, rounds)
+    bench_choices(td3_replay, calls * 10, rounds)
+    bench_act(calls * 10, rounds)
+
+
+if __name__ == "__main__":
+    main()

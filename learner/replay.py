@@ -1,0 +1,128 @@
+"""The replay memory every robot's transitions go into (SPEC §2: one memory, shared network).
+
+A preallocated numpy ring buffer: the newest transition overwrites the oldest once it is full.
+It stores raw observations (scaling is the networks' business, see ``learner.observation``) and
+the algorithm's own action (a discrete index or an unscaled continuous point), and it keeps
+``terminated`` apart from ``truncated``: a time-out is not a terminal state (SPEC §1), so the
+target must still bootstrap from it (as SB3's timeout handling does).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import torch
+
+from protocol.messages import OBS_SIZE
+
+
+class Batch(NamedTuple):
+    """A sample of transitions as tensors (CPU from ``sample``); row i of every field is one
+    transition."""
+
+    obs: torch.Tensor  # float32 (B, 31) raw observation
+    actions: torch.Tensor  # int64 (B,) discrete index, or float32 (B, 2) point in [-1, 1]²
+    rewards: torch.Tensor  # float32 (B,)
+    next_obs: torch.Tensor  # float32 (B, 31) raw observation after the action
+    terminated: torch.Tensor  # bool (B,) next_obs is terminal: do not bootstrap
+    truncated: torch.Tensor  # bool (B,) the episode was cut by the time limit after this step
+
+    def bootstraps(self, timeout_is_terminal: bool) -> torch.Tensor:
+        """float32 (B,): 1 where the target bootstraps from next_obs, 0 at terminal states, and
+        at time-outs too when ``timeout_is_terminal`` (the original setup's variant)."""
+        stops = self.terminated | self.truncated if timeout_is_terminal else self.terminated
+        return (~stops).float()
+
+    def to(self, device: torch.device) -> Batch:
+        """The same batch on ``device`` (no copy when it is already there)."""
+        return Batch(*(t.to(device, non_blocking=True) for t in self))
+
+
+_FIELDS = Batch._fields
+
+
+class ReplayBuffer:
+    """Ring buffer of ``capacity`` transitions with vectorised batch insertion."""
+
+    def __init__(
+        self,
+        capacity: int,
+        action_shape: tuple[int, ...],
+        action_dtype: type[np.generic],
+        obs_size: int = OBS_SIZE,
+    ) -> None:
+        if capacity < 1:
+            raise ValueError(f"replay capacity must be at least 1, got {capacity}")
+        self.capacity = capacity
+        self.obs = np.zeros((capacity, obs_size), dtype=np.float32)
+        self.actions = np.zeros((capacity, *action_shape), dtype=action_dtype)
+        self.rewards = np.zeros(capacity, dtype=np.float32)
+        self.next_obs = np.zeros((capacity, obs_size), dtype=np.float32)
+        self.terminated = np.zeros(capacity, dtype=bool)
+        self.truncated = np.zeros(capacity, dtype=bool)
+        self._next = 0  # slot the next transition goes into
+        self._size = 0
+
+    def __len__(self) -> int:
+        return self._size
+
+    def add_batch(
+        self,
+        obs: np.ndarray,
+        actions: np.ndarray,
+        rewards: np.ndarray,
+        next_obs: np.ndarray,
+        terminated: np.ndarray,
+        truncated: np.ndarray,
+    ) -> None:
+        """Append n transitions (row i of every array is one), wrapping around in one call."""
+        arrays = dict(zip(_FIELDS, (obs, actions, rewards, next_obs, terminated, truncated),
+                          strict=True))
+        n = len(obs)
+        for name, values in arrays.items():
+            store = getattr(self, name)
+            if np.shape(values) != (n, *store.shape[1:]):
+                raise ValueError(f"{name}: expected shape {(n, *store.shape[1:])}, "
+                                 f"got {np.shape(values)}")
+        if n > self.capacity:  # only the newest `capacity` rows survive, in the slots
+            skipped = n - self.capacity  # they would have had after adding one by one
+            arrays = {name: values[skipped:] for name, values in arrays.items()}
+            self._next = (self._next + skipped) % self.capacity
+            n = self.capacity
+        head = min(n, self.capacity - self._next)  # rows that fit before the end
+        for name, values in arrays.items():
+            store = getattr(self, name)
+            store[self._next : self._next + head] = values[:head]
+            store[: n - head] = values[head:]
+        self._next = (self._next + n) % self.capacity
+        self._size = min(self._size + n, self.capacity)
+
+    def sample(self, batch_size: int, rng: np.random.Generator) -> Batch:
+        """``batch_size`` transitions drawn uniformly with replacement from the caller's rng."""
+        if self._size == 0:
+            raise ValueError("cannot sample from an empty replay memory")
+        index = rng.integers(0, self._size, size=batch_size)
+        return Batch(*(torch.from_numpy(getattr(self, name)[index]) for name in _FIELDS))
+
+    def state_dict(self) -> dict[str, np.ndarray | int]:
+        """The filled part in storage order plus the write position, for an exact resume."""
+        state: dict[str, np.ndarray | int] = {
+            name: getattr(self, name)[: self._size].copy() for name in _FIELDS
+        }
+        state.update(capacity=self.capacity, next=self._next, size=self._size)
+        return state
+
+    def load_state_dict(self, state: dict[str, np.ndarray | int]) -> None:
+        """Restore a ``state_dict`` taken from a memory of the same capacity and shapes."""
+        if int(state["capacity"]) != self.capacity:
+            raise ValueError(f"replay state has capacity {int(state['capacity'])}, this memory "
+                             f"{self.capacity}: the ring positions would not match")
+        size = int(state["size"])
+        for name in _FIELDS:
+            store, values = getattr(self, name), np.asarray(state[name])
+            if values.shape != (size, *store.shape[1:]) or values.dtype != store.dtype:
+                raise ValueError(f"replay state {name}: expected {store.dtype} "
+                                 f"{(size, *store.shape[1:])}, got {values.dtype} {values.shape}")
+            store[:size] = values
+        self._next, self._size = int(state["next"]), size
