@@ -14,7 +14,7 @@ from urllib.parse import urlsplit
 
 import yaml
 
-from protocol.schema import SchemaError, from_dict, replace_path, to_dict
+from protocol.schema import SchemaError, from_dict, to_dict
 from protocol.world import GATE_MIN_OPENING_M, GATE_OPEN_M, Scenario, WorldSettings
 
 PolicyName = Literal["random", "baseline", "dqn", "ddqn", "ddpg", "td3"]
@@ -94,6 +94,20 @@ class TrainingPlan:
 
 
 @dataclass(frozen=True)
+class CurveSettings:
+    """CurveZMQ keys; required to bind anything but loopback (`tether keys` makes them)."""
+
+    server_certificate: str | None = None
+    """The learner's secret certificate file (NAME.key_secret)."""
+    allowed_clients: str | None = None
+    """Folder of the simulators' public certificates (*.key) that may connect."""
+
+    @property
+    def enabled(self) -> bool:
+        return self.server_certificate is not None
+
+
+@dataclass(frozen=True)
 class ExperimentConfig:
     """One run: the learner's endpoint, the policy, the world and the episodes."""
 
@@ -121,11 +135,15 @@ class ExperimentConfig:
     world: WorldSettings = field(default_factory=WorldSettings)
     episodes: EpisodePlan = field(default_factory=EpisodePlan)
     sims: SimulatorPlan = field(default_factory=SimulatorPlan)
+    curve: CurveSettings = field(default_factory=CurveSettings)
     idle_timeout_s: float = 60.0
     """A simulator silent for this long is dropped and its unfinished episodes are re-issued."""
 
     def __post_init__(self) -> None:
-        _check_endpoint(self.endpoint)
+        if self.curve.enabled != (self.curve.allowed_clients is not None):
+            raise ValueError("curve.server_certificate and curve.allowed_clients go together")
+        if not self.curve.enabled:
+            _check_loopback(self.endpoint)
         _check_positive(self, ("episodes.count", "episodes.robots", "sims.processes", "sims.envs"))
         if self.policy in LEARNING_POLICIES:
             from learner.algorithms import default_config
@@ -153,13 +171,21 @@ def load_config(path: str | Path | None, overrides: dict[str, Any] | None = None
             raise ConfigError(f"cannot read config {path}: {err.strerror}") from None
         except yaml.YAMLError as err:
             raise ConfigError(f"config {path} is not valid YAML: {err}") from None
+    for key, value in (overrides or {}).items():
+        data = _with_dotted(data, key.split("."), value)
     try:
-        config = from_dict(ExperimentConfig, data)
-        for key, value in (overrides or {}).items():
-            config = replace_path(config, key, value)
-        return config
+        return from_dict(ExperimentConfig, data)
     except SchemaError as err:
         raise ConfigError(f"{path or 'config'}: {err}") from None
+
+
+def _with_dotted(data: Any, keys: list[str], value: Any) -> Any:
+    """``data`` with ``a.b.c`` set; the result is checked as a whole, like the YAML itself."""
+    if not keys:
+        return value
+    merged = dict(data) if isinstance(data, dict) else {}
+    merged[keys[0]] = _with_dotted(merged.get(keys[0]), keys[1:], value)
+    return merged
 
 
 def dump_config(config: ExperimentConfig) -> str:
@@ -167,7 +193,7 @@ def dump_config(config: ExperimentConfig) -> str:
     return yaml.safe_dump(to_dict(config), sort_keys=False)
 
 
-def _check_endpoint(endpoint: str) -> None:
+def _check_loopback(endpoint: str) -> None:
     parts = urlsplit(endpoint)
     if parts.scheme == "ipc":
         return
@@ -176,8 +202,8 @@ def _check_endpoint(endpoint: str) -> None:
     host = parts.hostname
     if host not in LOOPBACK_HOSTS and not host.startswith("127."):
         raise ValueError(
-            f"endpoint {endpoint!r} is not loopback: tether binds to loopback only, because the "
-            "wire carries no authentication yet"
+            f"endpoint {endpoint!r} is not loopback: binding another address needs CURVE keys "
+            "(set curve.server_certificate and curve.allowed_clients; see `tether keys`)"
         )
 
 

@@ -8,6 +8,7 @@ message log, the server's stats and a summary.
 from __future__ import annotations
 
 import json
+import signal
 from pathlib import Path
 
 import torch
@@ -86,18 +87,25 @@ def learn(config: ExperimentConfig, run_dir: Path) -> dict:
         records=records,
         idle_timeout_s=config.idle_timeout_s,
         message_log=message_log,
+        curve=config.curve,
     )
     _write_atomically(run_dir / ENDPOINT_FILE, server.endpoint + "\n")
     print(f"learner: serving {server.endpoint}, run directory {run_dir}", flush=True)
     try:
         server.serve()
     finally:
+        _ignore_stop_signals()  # a second Ctrl-C or SIGTERM must not cut the records short
         server.close()
         records.close()
         server.write_stats(run_dir / "stats.json")
     summary = summarize(read_records(run_dir))
     _write_atomically(run_dir / SUMMARY_FILE, json.dumps(summary, indent=2) + "\n")
     return summary
+
+
+def _ignore_stop_signals() -> None:
+    for number in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(number, signal.SIG_IGN)
 
 
 def _write_atomically(path: Path, text: str) -> None:

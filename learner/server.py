@@ -16,7 +16,10 @@ from pathlib import Path
 
 import numpy as np
 import zmq
+from zmq.utils.monitor import recv_monitor_message
+from learner.config import CurveSettings
 from protocol.codec import ProtocolError, decode, encode
+from protocol.limits import TRANSPORT_LIMIT_BYTES
 from protocol.log import MessageLogWriter
 
 from learner.controller import Controller
@@ -24,6 +27,7 @@ from learner.director import Director
 from learner.metrics import Sinks
 from learner.records import EpisodeRecord
 from protocol.messages import Act, EnvStatus, Goodbye, Hello, Step, Welcome
+from protocol.security import secure_server
 from protocol.world import EpisodeSpec, WorldSettings
 
 POLL_MS = 200
@@ -65,6 +69,7 @@ class LearnerServer:
         records: Sinks,
         idle_timeout_s: float,
         message_log: MessageLogWriter | None = None,
+        curve: CurveSettings | None = None,
     ) -> None:
         self.run_id = run_id
         self.world = world
@@ -79,6 +84,14 @@ class LearnerServer:
         self.socket = self._context.socket(zmq.ROUTER)
         self.socket.setsockopt(zmq.LINGER, 0)
         self.socket.setsockopt(zmq.ROUTER_MANDATORY, 1)
+        self.socket.setsockopt(zmq.MAXMSGSIZE, TRANSPORT_LIMIT_BYTES)
+        self._authenticator = None
+        self._monitor = None
+        if curve is not None and curve.enabled:
+            self._authenticator = secure_server(
+                self.socket, curve.server_certificate, curve.allowed_clients)
+            self._monitor = self.socket.get_monitor_socket(
+                zmq.EVENT_HANDSHAKE_FAILED_AUTH | zmq.EVENT_HANDSHAKE_FAILED_PROTOCOL)
         self.socket.bind(endpoint)
         self.endpoint = self.socket.getsockopt_string(zmq.LAST_ENDPOINT)
 
@@ -86,13 +99,23 @@ class LearnerServer:
         """Answer simulators until every episode has finished and every simulator has left."""
         poller = zmq.Poller()
         poller.register(self.socket, zmq.POLLIN)
+        if self._monitor is not None:
+            poller.register(self._monitor, zmq.POLLIN)
         while not (self.director.complete and not self.sessions):
-            if poller.poll(POLL_MS):
+            ready = dict(poller.poll(POLL_MS))
+            if self.socket in ready:
                 self._serve_one()
+            if self._monitor in ready:
+                self._note_refused_client()
             self._drop_silent_sessions()
 
     def close(self) -> None:
+        if self._monitor is not None:
+            self.socket.disable_monitor()
+            self._monitor.close(linger=0)
         self.socket.close(linger=0)
+        if self._authenticator is not None:
+            self._authenticator.stop()
         if self.message_log is not None:
             self.message_log.close()
 
@@ -242,6 +265,12 @@ class LearnerServer:
             session.episodes[env] = Episode(index=index, spec=spec, started=time.monotonic())
             resets.append(spec)
         return resets
+
+    def _note_refused_client(self) -> None:
+        event = recv_monitor_message(self._monitor)
+        self.stats["auth_refused"] += 1
+        print(f"learner: refused a simulator that failed the CURVE handshake "
+              f"(endpoint {event['endpoint'].decode(errors='replace')})", flush=True)
 
     # -- simulators that leave or fall silent ---------------------------------------------
 

@@ -53,23 +53,6 @@ def to_dict(obj: Any) -> Any:
     return obj
 
 
-def replace_path(obj: T, dotted: str, value: Any, path: str = "") -> T:
-    """Return ``obj`` with the field at ``a.b.c`` set to plain ``value`` (checked like YAML)."""
-    head, _, rest = dotted.partition(".")
-    key = _join(path, head)
-    names = {f.name for f in dataclasses.fields(obj)}
-    if head not in names:
-        raise SchemaError(f"{key}: unknown key (allowed: {', '.join(sorted(names))})")
-    if rest:
-        new = replace_path(getattr(obj, head), rest, value, key)
-    else:
-        new = _convert(get_type_hints(type(obj))[head], value, key)
-    try:
-        return dataclasses.replace(obj, **{head: new})
-    except (ValueError, TypeError) as err:
-        raise SchemaError(f"{path or type(obj).__name__}: {err}") from None
-
-
 def _convert(hint: Any, value: Any, key: str) -> Any:
     origin = get_origin(hint)
     if dataclasses.is_dataclass(hint):

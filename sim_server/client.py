@@ -14,8 +14,10 @@ from dataclasses import dataclass
 import zmq
 
 from protocol.codec import ProtocolError, decode, encode
+from protocol.limits import TRANSPORT_LIMIT_BYTES
 from protocol.log import MessageLogWriter
 from protocol.messages import PROTOCOL_VERSION, Act, Error, Goodbye, Hello, Welcome
+from protocol.security import CertificateError, secure_client
 from sim_server.vec_env import VecEnv
 
 
@@ -37,6 +39,10 @@ class SimOptions:
     """Give up when the learner has not answered for this long."""
     message_log: str | None = None
     """Write every message this process sends and receives to this file."""
+    server_certificate: str | None = None
+    """CURVE: the learner's public certificate; with ``certificate``, encrypts the link."""
+    certificate: str | None = None
+    """CURVE: this simulator's secret certificate, listed by the learner."""
 
 
 class SimClient:
@@ -47,6 +53,9 @@ class SimClient:
         self._context = zmq.Context.instance()
         self.socket = self._context.socket(zmq.DEALER)
         self.socket.setsockopt(zmq.LINGER, 0)
+        self.socket.setsockopt(zmq.MAXMSGSIZE, TRANSPORT_LIMIT_BYTES)
+        if options.server_certificate or options.certificate:
+            secure_client(self.socket, options.server_certificate, options.certificate)
         self.socket.connect(options.endpoint)
         self.log = None
         if options.message_log:
@@ -104,7 +113,11 @@ def _describe(message) -> str:
 
 def run_simulator(options: SimOptions) -> int:
     """Entry point of `tether sim`: exit status 0 when the learner ended the run."""
-    client = SimClient(options)
+    try:
+        client = SimClient(options)
+    except CertificateError as err:
+        print(f"sim {options.name}: {err}", file=sys.stderr, flush=True)
+        return 2
     try:
         reason = client.run()
     except LearnerLost as err:

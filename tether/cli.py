@@ -45,7 +45,14 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--name", default="sim", help="name in the learner's records")
     sim.add_argument("--message-log", help="write every message to this file")
     sim.add_argument("--reply-timeout", type=float, default=60.0, help="seconds to wait for the learner")
+    sim.add_argument("--server-key", help="CURVE: the learner's public certificate (NAME.key)")
+    sim.add_argument("--key", help="CURVE: this simulator's secret certificate (NAME.key_secret)")
     sim.set_defaults(func=_cmd_sim)
+
+    keys = commands.add_parser("keys", help="make a CURVE key pair for a learner or simulator")
+    keys.add_argument("folder", type=Path, help="where NAME.key and NAME.key_secret go")
+    keys.add_argument("--name", required=True, help="e.g. learner, or the simulator's name")
+    keys.set_defaults(func=_cmd_keys)
 
     run = commands.add_parser("run", help="start a learner and its simulators, wait for the end")
     _config_options(run)
@@ -130,8 +137,17 @@ def _cmd_sim(args: argparse.Namespace) -> int:
 
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     options = SimOptions(endpoint=args.endpoint, name=args.name, envs=args.envs,
-                         reply_timeout_s=args.reply_timeout, message_log=args.message_log)
+                         reply_timeout_s=args.reply_timeout, message_log=args.message_log,
+                         server_certificate=args.server_key, certificate=args.key)
     return run_simulator(options)
+
+
+def _cmd_keys(args: argparse.Namespace) -> int:
+    from protocol.security import make_certificate
+
+    public, secret = make_certificate(args.folder, args.name)
+    print(f"tether keys: public certificate {public} (share it), secret {secret} (keep it)")
+    return 0
 
 
 def _cmd_run(args: argparse.Namespace) -> int:

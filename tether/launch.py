@@ -7,6 +7,7 @@ and then watches: any child failing, or Ctrl-C, stops them all and the launcher 
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import subprocess
 import sys
@@ -36,12 +37,17 @@ def launch(learner_args: list[str], run_dir: Path, processes: int, envs: int) ->
             children[name] = _start([sys.executable, "-m", "sim_server", "--endpoint", endpoint,
                                      "--envs", str(envs), "--name", name])
         _supervise(children)
+    except KeyboardInterrupt:
+        # Ctrl-C reached the children too (one process group): let them unwind first.
+        _stop(children.values(), grace_s=STOP_WAIT_S)
+        raise
     finally:
         _stop(children.values())
 
 
 def _start(argv: list[str]) -> subprocess.Popen:
-    return subprocess.Popen(argv, stdin=subprocess.DEVNULL)
+    """Children report on the launcher's stderr, so its stdout stays for results (eval's JSON)."""
+    return subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=sys.stderr)
 
 
 def _wait_for_endpoint(path: Path, learner: subprocess.Popen) -> str:
@@ -75,8 +81,12 @@ def _supervise(children: dict[str, subprocess.Popen]) -> None:
             raise LaunchError(f"{name} exited with status {status}")
 
 
-def _stop(children) -> None:
-    """SIGTERM every child still running, then SIGKILL what has not exited in time."""
+def _stop(children, grace_s: float = 0.0) -> None:
+    """After ``grace_s``, SIGTERM every child still running, then SIGKILL what stays."""
+    deadline = time.monotonic() + grace_s
+    for child in children:
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            child.wait(timeout=max(0.0, deadline - time.monotonic()))
     running = [c for c in children if c.poll() is None]
     for child in running:
         child.send_signal(signal.SIGTERM)
