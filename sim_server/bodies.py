@@ -1,0 +1,44 @@
+"""Bulk access to Box2D bodies on the simulator's hot path: read poses, set velocities.
+
+Every tick reads the pose of every moving body and hands every control body its velocity. Box2D's
+Python properties (``body.position.x``) wrap each compiled SWIG call in one or two Python
+layers that cost as much as the call itself (measured 1.45 vs 0.73 µs per body read), so these
+functions call the SWIG functions under the properties directly, mapped over whole lists.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import Box2D
+import numpy as np
+
+
+def _compiled(accessor):
+    """The compiled SWIG function under a Box2D property's getter or setter."""
+    return getattr(accessor, "__func__", accessor)
+
+
+_POSITION = _compiled(Box2D.b2Body.position.fget)
+_ANGLE = _compiled(Box2D.b2Body.angle.fget)
+_X = _compiled(Box2D.b2Vec2.x.fget)
+_Y = _compiled(Box2D.b2Vec2.y.fget)
+_SET_LINEAR_VELOCITY = _compiled(Box2D.b2Body.linearVelocity.fset)
+_SET_ANGULAR_VELOCITY = _compiled(Box2D.b2Body.angularVelocity.fset)
+
+
+def read_poses(bodies: Sequence[Box2D.b2Body]) -> np.ndarray:
+    """(len(bodies), 3) float64 x, y (m) and angle (rad, unwrapped) of each body."""
+    positions = list(map(_POSITION, bodies))
+    poses = np.empty((len(bodies), 3))
+    poses[:, 0] = list(map(_X, positions))
+    poses[:, 1] = list(map(_Y, positions))
+    poses[:, 2] = list(map(_ANGLE, bodies))
+    return poses
+
+
+def set_velocities(bodies: Sequence[Box2D.b2Body], vx_m_s: np.ndarray, vy_m_s: np.ndarray,
+                   turn_rad_s: np.ndarray) -> None:
+    """Give each body its linear (vx, vy) and angular velocity."""
+    list(map(_SET_LINEAR_VELOCITY, bodies, zip(vx_m_s.tolist(), vy_m_s.tolist(), strict=True)))
+    list(map(_SET_ANGULAR_VELOCITY, bodies, turn_rad_s.tolist()))

@@ -1,0 +1,65 @@
+"""What a scenario is, and the registry that finds one by name.
+
+As in VMAS's ``BaseScenario``, the framework owns the episode's lifecycle (seeding, the
+cylinder, the goal, the robots, failures, stepping) and a scenario only describes what it adds
+to the arena: static discs and boxes, drawn from the episode's generator. A new scenario is one
+new module in this package that subclasses ``Scenario`` and decorates it with ``@register``
+(and its name added to ``protocol.world.Scenario``, the wire type that names it).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import ClassVar, NamedTuple
+
+import numpy as np
+
+from protocol.world import EpisodeSpec
+
+
+class Disc(NamedTuple):
+    """A circular region of the arena, m."""
+
+    x: float
+    y: float
+    radius: float
+
+
+class Statics(NamedTuple):
+    """The static obstacles a scenario adds to the arena."""
+
+    discs: np.ndarray
+    """(K, 3) float64: centre x, y and radius of each static disc, m."""
+    boxes: np.ndarray
+    """(B, 5) float64: centre x, y, half width, half height (m) and angle (rad) of each box."""
+
+
+def statics(discs: list[tuple[float, float, float]], boxes: list[tuple[float, ...]]) -> Statics:
+    """Statics from plain lists (either may be empty)."""
+    return Statics(np.array(discs, dtype=np.float64).reshape(-1, 3),
+                   np.array(boxes, dtype=np.float64).reshape(-1, 5))
+
+
+class Scenario(ABC):
+    """A kind of arena: what stands between the cylinder's start and the goal."""
+
+    name: ClassVar[str]
+    """The name an ``EpisodeSpec.scenario`` selects this scenario by."""
+
+    @abstractmethod
+    def place(self, spec: EpisodeSpec, rng: np.random.Generator, keep_clear: Disc) -> Statics:
+        """Draw this episode's obstacles from ``rng`` (in a fixed order: the layout must be a pure
+        function of the seed). Nothing may overlap ``keep_clear``, the cylinder and robots' start.
+        """
+
+
+SCENARIOS: dict[str, Scenario] = {}
+"""Every registered scenario, by name."""
+
+
+def register(cls: type[Scenario]) -> type[Scenario]:
+    """Class decorator: make ``cls`` selectable by its ``name``."""
+    if cls.name in SCENARIOS:
+        raise ValueError(f"scenario {cls.name!r} is registered twice")
+    SCENARIOS[cls.name] = cls()
+    return cls

@@ -1,0 +1,38 @@
+"""Static cylinders between the start and the goal (SPEC §1, Scenarios: cylinders(k))."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from protocol.world import EpisodeSpec
+from sim_server.scenarios.base import Disc, Scenario, Statics, register, statics
+
+OBSTACLE_RADIUS_M = 0.5
+"""Radius of each static disc, m (SPEC §1)."""
+OBSTACLE_X_RANGE_M = (-5.0, 0.0)
+"""Disc centres x ~ U[-5, 0], m: between the start region and the goal (SPEC §1)."""
+OBSTACLE_Y_RANGE_M = (-4.115, 4.115)
+"""Disc centres y ~ U[-4.115, 4.115], m (SPEC §1)."""
+
+
+@register
+class Cylinders(Scenario):
+    """``spec.obstacles`` static discs; they may overlap each other and form non-convex traps.
+
+    A disc drawn over the start footprint (possible only when both the cylinder and the disc
+    are drawn at the near ends of their ranges) is drawn again, so that no episode starts with
+    bodies inside each other; discs that overlap each other are kept, as SPEC asks.
+    """
+
+    name = "cylinders"
+
+    def place(self, spec: EpisodeSpec, rng: np.random.Generator, keep_clear: Disc) -> Statics:
+        discs = []
+        while len(discs) < spec.obstacles:
+            x = rng.uniform(*OBSTACLE_X_RANGE_M)
+            y = rng.uniform(*OBSTACLE_Y_RANGE_M)
+            if math.hypot(x - keep_clear.x, y - keep_clear.y) >= keep_clear.radius + OBSTACLE_RADIUS_M:
+                discs.append((x, y, OBSTACLE_RADIUS_M))
+        return statics(discs, [])

@@ -1,0 +1,18 @@
+"""The open arena: nothing but the border walls (SPEC §1, Scenarios)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from protocol.world import EpisodeSpec
+from sim_server.scenarios.base import Disc, Scenario, Statics, register, statics
+
+
+@register
+class Open(Scenario):
+    """No obstacles; ``spec.obstacles`` and ``spec.gate_opening_m`` are not used."""
+
+    name = "open"
+
+    def place(self, spec: EpisodeSpec, rng: np.random.Generator, keep_clear: Disc) -> Statics:
+        return statics([], [])
