@@ -12,7 +12,6 @@ import signal
 from pathlib import Path
 
 import torch
-from protocol.log import MessageLogWriter
 
 from learner.algorithms import make_algorithm
 from learner.config import ExperimentConfig, dump_config
@@ -24,6 +23,7 @@ from learner.records import RecordWriter, read_records, summarize
 from learner.replay import ReplayBuffer
 from learner.server import LearnerServer
 from learner.trainer import TrainingController, load_trained
+from protocol.log import MessageLogWriter
 from protocol.schema import to_dict
 
 ENDPOINT_FILE = "endpoint"

@@ -17,16 +17,16 @@ from pathlib import Path
 import numpy as np
 import zmq
 from zmq.utils.monitor import recv_monitor_message
-from learner.config import CurveSettings
-from protocol.codec import ProtocolError, decode, encode
-from protocol.limits import TRANSPORT_LIMIT_BYTES
-from protocol.log import MessageLogWriter
 
+from learner.config import CurveSettings
 from learner.controller import Controller
 from learner.director import Director
 from learner.metrics import Sinks
 from learner.records import EpisodeRecord
-from protocol.messages import Act, EnvStatus, Goodbye, Hello, Step, Welcome
+from protocol.codec import ProtocolError, decode, encode
+from protocol.limits import TRANSPORT_LIMIT_BYTES
+from protocol.log import MessageLogWriter
+from protocol.messages import Act, EnvStatus, Error, Goodbye, Hello, Step, Welcome
 from protocol.security import secure_server
 from protocol.world import EpisodeSpec, WorldSettings
 
@@ -177,6 +177,12 @@ class LearnerServer:
             return Goodbye(reason="bye")
         if isinstance(message, Step):
             return self._handle_step(session, identity, message)
+        if isinstance(message, Error):
+            # The simulator refused our last Act: a learner bug. Release it; its episodes go
+            # back to the director rather than run on from a state we got wrong.
+            self.stats[f"refused_by_sim.{message.code}"] += 1
+            self._abort_session(identity, f"refused our Act: {message.code}: {message.detail}")
+            return Goodbye(reason=f"learner error: {message.code}")
         raise ProtocolError("out_of_turn", f"a simulator does not send {type(message).__name__}")
 
     def _handle_step(self, session: SimSession, identity: bytes, step: Step):

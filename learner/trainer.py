@@ -123,6 +123,7 @@ class TrainingController:
         self._pending.pop(sim, None)  # a half-written transition is never stored
 
     def save(self, path: Path) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
         save_checkpoint(path, {
             "algorithm_name": self.name,
             "algorithm": self.algorithm.state_dict(),

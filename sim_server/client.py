@@ -18,7 +18,7 @@ from protocol.limits import TRANSPORT_LIMIT_BYTES
 from protocol.log import MessageLogWriter
 from protocol.messages import PROTOCOL_VERSION, Act, Error, Goodbye, Hello, Welcome
 from protocol.security import CertificateError, secure_client
-from sim_server.vec_env import VecEnv
+from sim_server.vec_env import BadAct, VecEnv
 
 
 class LearnerLost(RuntimeError):
@@ -76,7 +76,13 @@ class SimClient:
                 return reply.reason
             if not isinstance(reply, Act) or reply.seq != step.seq:
                 raise LearnerLost(f"expected Act for seq {step.seq}, got {_describe(reply)}")
-            step = envs.apply(reply)
+            try:
+                step = envs.apply(reply)
+            except BadAct as err:
+                # Refuse it in words the learner understands; the worlds are left untouched.
+                answer = self._exchange(Error(code=err.code, detail=str(err), seq=reply.seq))
+                raise LearnerLost(f"learner sent an Act we cannot apply ({err}); "
+                                  f"it answered {_describe(answer)}") from None
 
     def close(self) -> None:
         self.socket.close(linger=0)

@@ -16,13 +16,13 @@ import msgpack
 import numpy as np
 import pytest
 import zmq
-from protocol.codec import decode, encode
-from protocol.log import MessageLogReader, MessageLogWriter
-from sim_server.vec_env import VecEnv
 
 from learner.records import read_records
+from protocol.codec import decode, encode
+from protocol.log import MessageLogReader, MessageLogWriter
 from protocol.messages import PROTOCOL_VERSION, Act, Error, Goodbye, Hello, Step, Welcome
 from protocol.world import WorldSettings
+from sim_server.vec_env import VecEnv
 from tests.conftest import ROOT, tether, wait_for_file
 
 SHORT = ["--set", "world.max_ticks=150", "--set", "episodes.robots=3"]
@@ -161,6 +161,39 @@ def test_simulator_refuses_an_unreadable_answer():
         router.send_multipart([identity, b"\x92\x01"])
         assert sim.wait(timeout=20) == 2
         assert "unreadable answer" in sim.stderr.read()
+    finally:
+        router.close()
+        if sim.poll() is None:
+            sim.kill()
+
+
+def test_simulator_answers_a_bad_act_with_a_typed_error():
+    context = zmq.Context.instance()
+    router = context.socket(zmq.ROUTER)
+    router.setsockopt(zmq.LINGER, 0)
+    port = router.bind_to_random_port("tcp://127.0.0.1")
+    sim = subprocess.Popen([sys.executable, "-m", "sim_server", "--endpoint",
+                            f"tcp://127.0.0.1:{port}", "--reply-timeout", "10"],
+                           cwd=ROOT, stderr=subprocess.PIPE, text=True)
+
+    def receive():
+        assert router.poll(20_000)
+        identity, payload = router.recv_multipart()
+        return identity, decode(payload)
+
+    try:
+        identity, hello = receive()
+        assert isinstance(hello, Hello)
+        router.send_multipart([identity, encode(Welcome(run_id="t", world=WorldSettings()))])
+        _, first = receive()
+        wrong_rows = Act(seq=first.seq, actions=np.zeros((3, 2), np.float32))
+        router.send_multipart([identity, encode(wrong_rows)])
+        _, refusal = receive()
+        assert isinstance(refusal, Error) and refusal.code == "bad_field"
+        assert "actions" in refusal.detail and refusal.seq == first.seq
+        router.send_multipart([identity, encode(Goodbye(reason="sorry"))])
+        assert sim.wait(timeout=20) == 2
+        assert "cannot apply" in sim.stderr.read()
     finally:
         router.close()
         if sim.poll() is None:

@@ -10,7 +10,7 @@ from learner.replay import ReplayBuffer
 from learner.trainer import TrainingController, load_trained
 from protocol.messages import OBS_SIZE, EnvStatus, Step
 
-F, R, D, I = EnvStatus.FIRST, EnvStatus.RUNNING, EnvStatus.DONE, EnvStatus.IDLE
+F, R, D, IDLE = EnvStatus.FIRST, EnvStatus.RUNNING, EnvStatus.DONE, EnvStatus.IDLE
 
 
 def make_step(seq, status, robots, *, alive=None, terminated=None, truncated=None, fill=0.0):
@@ -87,7 +87,7 @@ def test_a_simulator_that_left_leaves_no_half_transition(tmp_path):
 
 def test_idle_and_done_rows_get_no_wheel_change(tmp_path):
     controller, _ = make_controller(tmp_path)
-    wheel = feed(controller, "a", make_step(0, [F, I], [3, 0]))
+    wheel = feed(controller, "a", make_step(0, [F, IDLE], [3, 0]))
     assert wheel.shape == (3, 2)
     wheel = feed(controller, "a", make_step(1, [D], [3], truncated=[True]))
     assert not wheel.any()

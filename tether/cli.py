@@ -6,7 +6,6 @@ import argparse
 import json
 import signal
 import sys
-import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -14,8 +13,6 @@ from typing import Any
 import yaml
 
 from learner.config import ConfigError, ExperimentConfig, load_config
-
-EVAL_ENVS_MAX = 16
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -75,6 +72,12 @@ def _parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--envs", type=int, default=None, help="environments per simulator")
     evaluate.add_argument("--run-dir", type=Path, help="keep the evaluation's run directory here")
     evaluate.set_defaults(func=_cmd_eval)
+
+    select = commands.add_parser("select", help="pick a run's best checkpoint on validation seeds")
+    select.add_argument("run_dir", type=Path)
+    select.add_argument("--episodes", type=int, default=20, help="validation episodes each")
+    select.add_argument("--every", type=int, default=1, help="try every Nth checkpoint")
+    select.set_defaults(func=_cmd_select)
 
     plot = commands.add_parser("plot", help="draw learning curves of one or more run directories")
     plot.add_argument("run_dirs", type=Path, nargs="+")
@@ -151,18 +154,11 @@ def _cmd_keys(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from tether.launch import LaunchError, run_experiment
+
     config, run_dir = _load(args)
-    return _launch(args.config, args.set, config, run_dir)
-
-
-def _launch(config_path: str | None, sets: list[str], config: ExperimentConfig, run_dir: Path) -> int:
-    from tether.launch import LaunchError, launch
-
-    learner_args = [*(["--config", config_path] if config_path else []), "--run-dir", str(run_dir)]
-    for pair in sets:
-        learner_args += ["--set", pair]
     try:
-        launch(learner_args, run_dir, config.sims.processes, config.sims.envs)
+        run_experiment(args.config, _overrides(args.set), run_dir)
     except LaunchError as err:
         print(f"tether run: {err}", file=sys.stderr)
         return 1
@@ -171,36 +167,45 @@ def _launch(config_path: str | None, sets: list[str], config: ExperimentConfig, 
 
 
 def _cmd_eval(args: argparse.Namespace) -> int:
-    from learner.run import SUMMARY_FILE
+    from tether.evaluate import evaluate
+    from tether.launch import LaunchError
 
-    envs = args.envs or min(EVAL_ENVS_MAX, max(1, args.episodes // args.sims))
-    sets = {
-        "name": "eval",
+    overrides = {
         "policy": args.policy,
         "seed": args.seed,
-        "message_log": False,
+        "checkpoint": args.checkpoint,
         "episodes.count": args.episodes,
         "episodes.robots": args.robots,
         "episodes.scenario": args.scenario,
         "episodes.failure_max_fraction": args.failures,
         "episodes.seed_stream": args.seed_stream,
-        "checkpoint": args.checkpoint,
         "sims.processes": args.sims,
-        "sims.envs": envs,
     }
+    if args.envs is not None:
+        overrides["sims.envs"] = args.envs
     if args.obstacles is not None:
-        sets["episodes.obstacles"] = args.obstacles
+        overrides["episodes.obstacles"] = args.obstacles
     if args.gate_opening is not None:
-        sets["episodes.gate_opening_m"] = args.gate_opening
-    pairs = [f"{key}={json.dumps(value)}" for key, value in sets.items()]
-    config = load_config(args.config, _overrides(pairs))
-    with tempfile.TemporaryDirectory(prefix="tether-eval-") as scratch:
-        run_dir = args.run_dir or Path(scratch) / "eval"
-        status = _launch(args.config, pairs, config, run_dir)
-        if status != 0:
-            return status
-        summary = json.loads((run_dir / SUMMARY_FILE).read_text())
+        overrides["episodes.gate_opening_m"] = args.gate_opening
+    try:
+        summary = evaluate(overrides, args.config, args.run_dir)
+    except LaunchError as err:
+        print(f"tether eval: {err}", file=sys.stderr)
+        return 1
     print(json.dumps(summary, indent=2))
+    return 0
+
+
+def _cmd_select(args: argparse.Namespace) -> int:
+    from tether.evaluate import select_best
+    from tether.launch import LaunchError
+
+    try:
+        choice = select_best(args.run_dir, args.episodes, args.every)
+    except LaunchError as err:
+        print(f"tether select: {err}", file=sys.stderr)
+        return 1
+    print(json.dumps(choice, indent=2))
     return 0
 
 

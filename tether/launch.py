@@ -8,12 +8,15 @@ and then watches: any child failing, or Ctrl-C, stops them all and the launcher 
 from __future__ import annotations
 
 import contextlib
+import json
 import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
+from learner.config import load_config
 from learner.run import ENDPOINT_FILE
 
 ENDPOINT_WAIT_S = 60.0
@@ -24,6 +27,15 @@ POLL_S = 0.05
 
 class LaunchError(RuntimeError):
     """A child process failed; the message says which and how."""
+
+
+def run_experiment(config_path: str | None, overrides: dict[str, Any], run_dir: Path) -> None:
+    """Launch the run that ``config_path`` + ``overrides`` describe, into ``run_dir``."""
+    config = load_config(config_path, overrides)  # refuse a bad config before starting anything
+    learner_args = [*(["--config", config_path] if config_path else []), "--run-dir", str(run_dir)]
+    for key, value in overrides.items():
+        learner_args += ["--set", f"{key}={json.dumps(value)}"]
+    launch(learner_args, run_dir, config.sims.processes, config.sims.envs)
 
 
 def launch(learner_args: list[str], run_dir: Path, processes: int, envs: int) -> None:

@@ -13,9 +13,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
 from protocol.codec import decode, encode
 from protocol.log import MessageLogReader
-
 from protocol.messages import Act, EnvStatus, Hello, Step, Welcome
 from protocol.world import EpisodeSpec
 

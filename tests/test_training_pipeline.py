@@ -1,0 +1,41 @@
+"""Integration: train over real processes, checkpoint, select on validation seeds, evaluate."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from learner.records import read_records
+from learner.trainer import load_trained
+from tests.conftest import tether
+
+FAST = ["--set", "world.max_ticks=60", "--set", "episodes.robots=2",
+        "--set", "training.checkpoint_every_episodes=1", "--set", "progress_bar=false"]
+
+
+@pytest.mark.parametrize("algorithm", ["ddqn", "td3"])
+def test_train_checkpoint_select_and_evaluate(tmp_path, algorithm):
+    run_dir = tmp_path / "run"
+    tether("run", "--config", f"configs/{algorithm}.yaml", "--run-dir", str(run_dir), *FAST,
+           "--set", "episodes.count=3", "--set", "sims.envs=2")
+    records = read_records(run_dir)
+    assert len(records) == 3
+    assert records[-1]["learn_steps"] > 0 and records[-1]["loss"] is not None
+    checkpoints = sorted((run_dir / "checkpoints").glob("*.pt"))
+    assert [c.name for c in checkpoints] == [f"episode-0000{i}.pt" for i in (1, 2, 3)]
+    assert load_trained(checkpoints[-1], "cpu").learn_steps == records[-1]["learn_steps"]
+    assert (run_dir / "tensorboard").is_dir()
+
+    choice = json.loads(tether("select", str(run_dir), "--episodes", "2", "--every", "2").stdout)
+    assert [t["checkpoint"] for t in choice["tried"]] == ["episode-00001.pt", "episode-00003.pt"]
+    assert (run_dir / "best.pt").is_file() and choice["best"]["episodes"] == 2
+
+    short = tmp_path / "short.yaml"
+    short.write_text("world: {max_ticks: 60}\n")
+    summary = json.loads(tether("eval", "--config", str(short), "--checkpoint",
+                                str(run_dir / "best.pt"), "--robots", "3", "--episodes", "2").stdout)
+    assert summary["episodes"] == 2 and summary["mean_ticks"] <= 60
+
+    tether("plot", str(run_dir))
+    assert (run_dir / "curves.png").read_bytes()[:4] == b"\x89PNG"

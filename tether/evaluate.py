@@ -1,0 +1,75 @@
+"""`tether eval` and `tether select`: greedy test runs through the real pipeline.
+
+An evaluation is an ordinary run whose policy learns nothing: the fixed controller, or a
+checkpoint acting greedily (no ε, no noise), on a fixed family of seeded episodes. Model
+selection evaluates every checkpoint of a training run on validation seeds, which are disjoint
+from the test seeds, and keeps the best (SPEC §2).
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from learner.config import load_config
+from learner.run import CHECKPOINT_DIR, SUMMARY_FILE
+from tether.launch import run_experiment
+
+ENVS_MAX = 16
+"""Environments per simulator in an evaluation: episodes are independent of the batching."""
+BEST_FILE = "best.pt"
+SELECTION_FILE = "selection.json"
+
+
+def evaluate(overrides: dict[str, Any], config_path: str | None = None,
+             run_dir: Path | None = None) -> dict[str, Any]:
+    """Run the evaluation and return its summary (episodes, successes, success_rate, ...)."""
+    overrides = {"name": "eval", "message_log": False, "progress_bar": False} | overrides
+    if "sims.envs" not in overrides:
+        config = load_config(config_path, overrides)
+        per_sim = config.episodes.count // config.sims.processes
+        overrides["sims.envs"] = min(ENVS_MAX, max(1, per_sim))
+    with tempfile.TemporaryDirectory(prefix="tether-eval-") as scratch:
+        target = run_dir or Path(scratch) / "eval"
+        run_experiment(config_path, overrides, target)
+        return json.loads((target / SUMMARY_FILE).read_text())
+
+
+def select_best(run_dir: Path, episodes: int, every: int = 1) -> dict[str, Any]:
+    """Evaluate the run's checkpoints on validation seeds; copy the best to RUN_DIR/best.pt."""
+    checkpoints = sorted((run_dir / CHECKPOINT_DIR).glob("*.pt"))[::-1][::every][::-1]
+    if not checkpoints:
+        raise FileNotFoundError(f"{run_dir / CHECKPOINT_DIR} holds no checkpoints")
+    trained = load_config(run_dir / "config.yaml")
+    plan = trained.episodes
+    results = []
+    for checkpoint in checkpoints:
+        summary = evaluate({
+            "checkpoint": str(checkpoint),
+            "episodes.count": episodes,
+            "episodes.robots": plan.robots,
+            "episodes.scenario": plan.scenario,
+            "episodes.obstacles": plan.obstacles,
+            "episodes.gate_opening_m": plan.gate_curriculum.end_m if plan.gate_curriculum.enabled
+            else plan.gate_opening_m,
+            "episodes.failure_max_fraction": plan.failure_max_fraction,
+            "episodes.seed_stream": "validation",
+            "world": _plain(trained.world),
+        })
+        results.append({"checkpoint": checkpoint.name} | summary)
+    # Best success rate; among equals the faster one, then the later one.
+    best = max(results, key=lambda r: (r["success_rate"], -r["mean_ticks"], r["checkpoint"]))
+    shutil.copyfile(run_dir / CHECKPOINT_DIR / best["checkpoint"], run_dir / f".{BEST_FILE}.tmp")
+    (run_dir / f".{BEST_FILE}.tmp").replace(run_dir / BEST_FILE)
+    choice = {"best": best, "validation_episodes": episodes, "tried": results}
+    (run_dir / SELECTION_FILE).write_text(json.dumps(choice, indent=2) + "\n")
+    return choice
+
+
+def _plain(settings: Any) -> dict[str, Any]:
+    from protocol.schema import to_dict
+
+    return to_dict(settings)
