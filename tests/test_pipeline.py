@@ -200,7 +200,8 @@ def test_simulator_answers_a_bad_act_with_a_typed_error():
             sim.kill()
 
 
-def test_ctrl_c_stops_the_whole_run(tmp_path):
+@pytest.mark.parametrize("how", ["ctrl-c", "sigterm"])
+def test_interrupting_the_launcher_stops_the_whole_run(tmp_path, how):
     run_dir = tmp_path / "run"
     launcher = subprocess.Popen(
         [sys.executable, "-m", "tether", "run", "--run-dir", str(run_dir),
@@ -211,7 +212,10 @@ def test_ctrl_c_stops_the_whole_run(tmp_path):
     deadline = time.monotonic() + 30
     while not (run_dir / "episodes.csv").exists() and time.monotonic() < deadline:
         time.sleep(0.05)
-    os.killpg(launcher.pid, signal.SIGINT)
+    if how == "ctrl-c":
+        os.killpg(launcher.pid, signal.SIGINT)  # the terminal signals the whole group
+    else:
+        launcher.send_signal(signal.SIGTERM)  # only the launcher: it must stop its children
     assert launcher.wait(timeout=30) != 0
     port = urlsplit(endpoint).port
     with pytest.raises(ConnectionRefusedError), socket.create_connection(("127.0.0.1", port), 1):

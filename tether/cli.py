@@ -18,6 +18,8 @@ from learner.config import ConfigError, ExperimentConfig, load_config
 def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
+    # SIGTERM unwinds like Ctrl-C: a learner closes its records, a launcher stops its children.
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     try:
         return args.func(args) or 0
     except (ConfigError, FileExistsError, FileNotFoundError) as err:
@@ -127,8 +129,6 @@ def _load(args: argparse.Namespace) -> tuple[ExperimentConfig, Path]:
 def _cmd_learn(args: argparse.Namespace) -> int:
     from learner.run import learn
 
-    # SIGTERM (from the launcher) unwinds like Ctrl-C, so records and stats are closed cleanly.
-    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     config, run_dir = _load(args)
     summary = learn(config, run_dir)
     print(f"learner: done, {json.dumps(summary)}", flush=True)
@@ -138,7 +138,6 @@ def _cmd_learn(args: argparse.Namespace) -> int:
 def _cmd_sim(args: argparse.Namespace) -> int:
     from sim_server.client import SimOptions, run_simulator
 
-    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     options = SimOptions(endpoint=args.endpoint, name=args.name, envs=args.envs,
                          reply_timeout_s=args.reply_timeout, message_log=args.message_log,
                          server_certificate=args.server_key, certificate=args.key)
