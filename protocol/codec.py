@@ -1,0 +1,412 @@
+"""Messages to bytes and back: the msgpack envelope and the checks that make decoding safe.
+
+Every frame is one msgpack map ``{"v": PROTOCOL_VERSION, "type": "step", ...fields}`` whose
+arrays are raw little-endian buffers (``protocol.arrays``) and whose settings are plain maps
+(``protocol.schema``). ``decode`` reads untrusted bytes: it bounds every allocation, checks every
+key, type, dtype, shape and value, and refuses with exactly one exception type,
+``ProtocolError``, whose ``to_message()`` is the ``Error`` to answer with. ``encode`` runs the
+same checks, so what one side sends the other side accepts. See docs/protocol.md.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Mapping
+from itertools import compress
+from typing import Any
+
+import msgpack
+import numpy as np
+
+from protocol.arrays import ArrayError, Shape, describe, pack_array, unpack_array
+from protocol.messages import (
+    ERROR_CODES,
+    OBS_SIZE,
+    PROTOCOL_VERSION,
+    Act,
+    EnvStatus,
+    Error,
+    Goodbye,
+    Hello,
+    Message,
+    Step,
+    Welcome,
+)
+from protocol.schema import SchemaError, from_dict, to_dict
+from protocol.world import MAX_ROBOTS_PER_ENV, EpisodeSpec, WorldSettings
+
+MAX_MESSAGE_BYTES = 64 * 2**20
+"""Largest frame ``decode`` accepts unless told otherwise; checked before unpacking."""
+MAX_STR_LEN = 4096
+"""Longest string field, in characters."""
+MAX_ENVS = 65536
+"""Most environments in one simulator process (``EpisodeSpec.env`` < 65536)."""
+MAX_SEQ = 2**63 - 1
+_MAX_MAP_LEN = 32
+"""Widest map on the wire is a Step's envelope, 19 keys."""
+
+_STATUS_BYTES = bytes(EnvStatus)
+_IDLE_MASK = bytes(1 if s == EnvStatus.IDLE else 0 for s in range(256))
+"""``bytes.translate`` table: status byte -> 1 where the env is idle."""
+
+# A Step's arrays: (field, label, dtype code, shape after the first axis). Per-env arrays have
+# one row per environment; per-row arrays are concatenated over the environments, and their
+# first axis is the sum of the named per-env count array.
+_ENV_ARRAYS = tuple(
+    (name, f"step.{name}", code, tail)
+    for name, code, tail in (
+        ("status", "|u1", ()),
+        ("robots", "<i4", ()),
+        ("tick", "<i4", ()),
+        ("terminated", "|b1", ()),
+        ("truncated", "|b1", ()),
+        ("success", "|b1", ()),
+        ("goal", "<f4", (2,)),
+        ("cylinder", "<f4", (3,)),
+        ("obstacle_counts", "<i4", ()),
+        ("wall_counts", "<i4", ()),
+    )
+)
+_ROW_ARRAYS = tuple(
+    (name, f"step.{name}", code, count, tail)
+    for name, code, count, tail in (
+        ("obs", "<f4", "robots", (OBS_SIZE,)),
+        ("reward", "<f4", "robots", ()),
+        ("alive", "|b1", "robots", ()),
+        ("robot_pose", "<f4", "robots", (3,)),
+        ("obstacles", "<f4", "obstacle_counts", (3,)),
+        ("walls", "<f4", "wall_counts", (5,)),
+    )
+)
+_COUNTS = ("robots", "obstacle_counts", "wall_counts")
+_NON_NEGATIVE = ("tick", *_COUNTS)
+_ACTIONS_SHAPE = (None, 2)
+
+
+class ProtocolError(Exception):
+    """A frame that ``decode`` (or a message that ``encode``) refuses.
+
+    ``code`` is one of ``ERROR_CODES``; ``detail`` names the offending field; ``seq`` is the
+    refused message's seq when it had a valid one, else -1.
+    """
+
+    def __init__(self, code: str, detail: str, seq: int = -1) -> None:
+        if code not in ERROR_CODES:
+            raise ValueError(f"unknown error code {code!r}")
+        super().__init__(code, detail, seq)
+        self.code = code
+        self.detail = detail
+        self.seq = seq
+
+    def __str__(self) -> str:
+        return f"{self.code}: {self.detail}"
+
+    def to_message(self) -> Error:
+        """The ``Error`` that answers the refused message (detail cut to the string limit)."""
+        return Error(code=self.code, detail=self.detail[:MAX_STR_LEN], seq=self.seq)
+
+
+def encode(msg: Message) -> bytes:
+    """The frame for ``msg``; ``ProtocolError`` if ``decode`` would refuse it."""
+    encoder = _ENCODERS.get(type(msg))
+    if encoder is None:
+        raise TypeError(f"not a protocol message: {type(msg).__name__}")
+    try:
+        data = msgpack.packb(encoder(msg))
+    except (ArrayError, SchemaError) as err:
+        raise ProtocolError("bad_field", str(err)) from None
+    if len(data) > MAX_MESSAGE_BYTES:
+        raise ProtocolError("too_large", f"message: {len(data)} bytes, limit {MAX_MESSAGE_BYTES}")
+    return data
+
+
+def decode(data: bytes, max_bytes: int = MAX_MESSAGE_BYTES) -> Message:
+    """The message in frame ``data``; ``ProtocolError`` for anything that breaks the protocol."""
+    body = _unpack(data, max_bytes)
+    kind = _envelope(body)
+    try:
+        return _DECODERS[kind](body)
+    except ProtocolError as err:
+        raise ProtocolError(err.code, err.detail, _echo_seq(kind, body)) from None
+    except (ArrayError, SchemaError) as err:
+        raise ProtocolError("bad_field", str(err), _echo_seq(kind, body)) from None
+
+
+def check_act(act: Act, step: Step) -> None:
+    """Refuse an ``act`` that does not answer ``step``: stale seq, wrong rows, unknown env."""
+    if act.seq != step.seq:
+        raise ProtocolError("out_of_turn", f"act.seq: {act.seq} does not echo Step seq {step.seq}")
+    rows = len(step.obs)
+    if len(act.actions) != rows:
+        raise ProtocolError(
+            "bad_field", f"act.actions: expected shape ({rows}, 2), got {act.actions.shape}"
+        )
+    for i, spec in enumerate(act.resets):
+        if spec.env >= len(step.status):
+            raise ProtocolError(
+                "bad_field", f"act.resets[{i}].env: {spec.env} but {len(step.status)} envs"
+            )
+
+
+# --- the envelope --------------------------------------------------------------------------
+
+
+def _unpack(data: bytes, max_bytes: int) -> Any:
+    """msgpack with every length bounded, so a hostile frame cannot allocate without limit."""
+    if len(data) > max_bytes:
+        raise ProtocolError("too_large", f"message: {len(data)} bytes, limit {max_bytes}")
+    try:
+        return msgpack.unpackb(
+            data,
+            raw=False,
+            strict_map_key=True,
+            max_bin_len=max_bytes,
+            max_str_len=4 * MAX_STR_LEN,  # UTF-8 takes at most 4 bytes per character
+            max_array_len=MAX_ENVS,
+            max_map_len=_MAX_MAP_LEN,
+            max_ext_len=0,
+        )
+    except ValueError as err:  # msgpack's errors (ExtraData, FormatError, ...) are ValueErrors
+        text = str(err) or type(err).__name__
+        over = "exceeds max_" in text and "max_ext_len" not in text
+        raise ProtocolError(
+            "too_large" if over else "malformed", f"message: not a valid msgpack frame ({text})"
+        ) from None
+
+
+def _envelope(body: Any) -> str:
+    """The message type named by ``body``'s envelope, after checking its version."""
+    if type(body) is not dict:
+        raise ProtocolError("malformed", f"message: expected a map, got {type(body).__name__}")
+    for key in ("v", "type"):
+        if key not in body:
+            raise ProtocolError("malformed", f"{key}: required envelope key is missing")
+    version, kind = body["v"], body["type"]
+    if type(version) is not int:
+        raise ProtocolError("malformed", f"v: expected an integer, got {describe(version)}")
+    if version != PROTOCOL_VERSION:
+        raise ProtocolError("version", f"v: protocol {version}, this side speaks {PROTOCOL_VERSION}")
+    if type(kind) is not str or kind not in _DECODERS:
+        raise ProtocolError("malformed", f"type: unknown message type {describe(kind)}")
+    return kind
+
+
+def _echo_seq(kind: str, body: dict) -> int:
+    """The seq an Error should echo: the refused Step's or Act's, when it was valid."""
+    seq = body.get("seq")
+    valid = kind in ("step", "act") and type(seq) is int and 0 <= seq <= MAX_SEQ
+    return seq if valid else -1
+
+
+def _head(kind: str) -> dict[str, Any]:
+    return {"v": PROTOCOL_VERSION, "type": kind}
+
+
+def _check_keys(body: dict, keys: frozenset[str], kind: str) -> None:
+    if body.keys() == keys:
+        return
+    missing = sorted(keys - body.keys())
+    if missing:
+        raise ProtocolError("bad_field", f"{kind}.{missing[0]}: required key is missing")
+    extra = sorted(map(str, body.keys() - keys))
+    allowed = ", ".join(sorted(keys))
+    raise ProtocolError("bad_field", f"{kind}.{extra[0]}: unknown key (allowed: {allowed})")
+
+
+def _keys(cls: type) -> frozenset[str]:
+    return frozenset(("v", "type", *(f.name for f in dataclasses.fields(cls))))
+
+
+# --- scalars -------------------------------------------------------------------------------
+
+
+def _int(value: Any, name: str, lo: int, hi: int) -> int:
+    if type(value) is not int:
+        raise ProtocolError("bad_field", f"{name}: expected an integer, got {describe(value)}")
+    if not lo <= value <= hi:
+        raise ProtocolError("bad_field", f"{name}: {value} is outside [{lo}, {hi}]")
+    return value
+
+
+def _str(value: Any, name: str) -> str:
+    if type(value) is not str:
+        raise ProtocolError("bad_field", f"{name}: expected a string, got {describe(value)}")
+    if len(value) > MAX_STR_LEN:
+        raise ProtocolError(
+            "too_large", f"{name}: {len(value)} characters, limit {MAX_STR_LEN}"
+        )
+    return value
+
+
+# --- arrays --------------------------------------------------------------------------------
+
+
+def _step_arrays(get: Callable[[str, str, str, Shape], np.ndarray]) -> dict[str, np.ndarray]:
+    """A Step's arrays, each fetched by ``get(field, label, dtype code, shape)``, which checks it.
+
+    The one place that knows how a Step's shapes hang together, for both directions: the
+    status array gives the number of envs E, and the per-env counts, once their values are
+    checked, give the rows of the per-robot, obstacle and wall arrays.
+    """
+    arrays = {"status": get("status", "step.status", "|u1", (None,))}
+    envs = len(arrays["status"])
+    for name, label, code, tail in _ENV_ARRAYS[1:]:
+        arrays[name] = get(name, label, code, (envs, *tail))
+    rows = _check_env_values(arrays)
+    for name, label, code, count, tail in _ROW_ARRAYS:
+        arrays[name] = get(name, label, code, (rows[count], *tail))
+    return arrays
+
+
+def _check_env_values(arrays: Mapping[str, np.ndarray]) -> dict[str, int]:
+    """Check status and count values; return each count array's sum (the rows it announces).
+
+    Per-env arrays hold a few to a few dozen values, so they are checked as bytes and Python
+    lists: a single numpy reduction (~2 us) costs more than all of this at that size.
+    """
+    status = arrays["status"].tobytes()
+    if status.translate(None, _STATUS_BYTES):
+        bad = next(i for i, s in enumerate(status) if s not in _STATUS_BYTES)
+        raise ProtocolError("bad_field", f"step.status[{bad}]: {status[bad]} is no EnvStatus")
+    ints = {name: arrays[name].tolist() for name in _NON_NEGATIVE}
+    for name, values in ints.items():
+        if values and min(values) < 0:
+            bad = values.index(min(values))
+            raise ProtocolError("bad_field", f"step.{name}[{bad}]: {values[bad]} is negative")
+    robots = ints["robots"]
+    if robots and max(robots) > MAX_ROBOTS_PER_ENV:
+        bad = robots.index(max(robots))
+        raise ProtocolError(
+            "bad_field", f"step.robots[{bad}]: {robots[bad]} is over {MAX_ROBOTS_PER_ENV}"
+        )
+    if any(compress(robots, status.translate(_IDLE_MASK))):
+        raise ProtocolError("bad_field", "step.robots: an IDLE env has robots")
+    return {name: sum(ints[name]) for name in _COUNTS}
+
+
+# --- one encoder and one decoder per message type ------------------------------------------
+
+
+def _encode_step(msg: Step) -> dict[str, Any]:
+    body = {**_head("step"), "seq": _int(msg.seq, "step.seq", 0, MAX_SEQ)}
+
+    def pack(name: str, label: str, code: str, shape: Shape) -> np.ndarray:
+        array = getattr(msg, name)
+        body[name] = pack_array(array, label, code, shape)
+        return array
+
+    _step_arrays(pack)
+    return body
+
+
+def _decode_step(body: dict) -> Step:
+    _check_keys(body, _KEYS[Step], "step")
+    seq = _int(body["seq"], "step.seq", 0, MAX_SEQ)
+    arrays = _step_arrays(
+        lambda name, label, code, shape: unpack_array(body[name], label, code, shape)
+    )
+    return Step(seq=seq, **arrays)
+
+
+def _encode_act(msg: Act) -> dict[str, Any]:
+    if type(msg.resets) is not tuple:
+        raise ProtocolError("bad_field", f"act.resets: expected a tuple, got {describe(msg.resets)}")
+    resets = [to_dict(spec) for spec in msg.resets]
+    _decode_resets(resets)
+    return {
+        **_head("act"),
+        "seq": _int(msg.seq, "act.seq", 0, MAX_SEQ),
+        "actions": pack_array(msg.actions, "act.actions", "<f4", _ACTIONS_SHAPE),
+        "resets": resets,
+    }
+
+
+def _decode_act(body: dict) -> Act:
+    _check_keys(body, _KEYS[Act], "act")
+    return Act(
+        seq=_int(body["seq"], "act.seq", 0, MAX_SEQ),
+        actions=unpack_array(body["actions"], "act.actions", "<f4", _ACTIONS_SHAPE),
+        resets=_decode_resets(body["resets"]),
+    )
+
+
+def _decode_resets(resets: Any) -> tuple[EpisodeSpec, ...]:
+    """EpisodeSpecs from plain maps, at most one per env."""
+    if type(resets) is not list:
+        raise ProtocolError("bad_field", f"act.resets: expected a list, got {describe(resets)}")
+    specs = tuple(from_dict(EpisodeSpec, m, f"act.resets[{i}]") for i, m in enumerate(resets))
+    seen: set[int] = set()
+    for i, spec in enumerate(specs):
+        if spec.env in seen:
+            raise ProtocolError("bad_field", f"act.resets[{i}].env: env {spec.env} reset twice")
+        seen.add(spec.env)
+    return specs
+
+
+def _plain_body(msg: Hello | Welcome | Error | Goodbye) -> dict[str, Any]:
+    """The wire map of a message without arrays; it is checked by decoding it."""
+    kind = _KIND[type(msg)]
+    body = {**_head(kind), **to_dict(msg)}
+    _DECODERS[kind](body)
+    return body
+
+
+def _decode_hello(body: dict) -> Hello:
+    _check_keys(body, _KEYS[Hello], "hello")
+    return Hello(
+        sim_name=_str(body["sim_name"], "hello.sim_name"),
+        n_envs=_int(body["n_envs"], "hello.n_envs", 1, MAX_ENVS),
+        pid=_int(body["pid"], "hello.pid", 0, 2**32 - 1),
+    )
+
+
+def _decode_welcome(body: dict) -> Welcome:
+    _check_keys(body, _KEYS[Welcome], "welcome")
+    return Welcome(
+        run_id=_str(body["run_id"], "welcome.run_id"),
+        world=from_dict(WorldSettings, body["world"], "welcome.world"),
+    )
+
+
+def _decode_error(body: dict) -> Error:
+    _check_keys(body, _KEYS[Error], "error")
+    code = _str(body["code"], "error.code")
+    if code not in ERROR_CODES:
+        raise ProtocolError("bad_field", f"error.code: {code!r} is not one of {ERROR_CODES}")
+    return Error(
+        code=code,
+        detail=_str(body["detail"], "error.detail"),
+        seq=_int(body["seq"], "error.seq", -1, MAX_SEQ),
+    )
+
+
+def _decode_goodbye(body: dict) -> Goodbye:
+    _check_keys(body, _KEYS[Goodbye], "goodbye")
+    return Goodbye(reason=_str(body["reason"], "goodbye.reason"))
+
+
+_KIND = {
+    Hello: "hello",
+    Welcome: "welcome",
+    Step: "step",
+    Act: "act",
+    Error: "error",
+    Goodbye: "goodbye",
+}
+_KEYS = {cls: _keys(cls) for cls in _KIND}
+_ENCODERS = {
+    Hello: _plain_body,
+    Welcome: _plain_body,
+    Step: _encode_step,
+    Act: _encode_act,
+    Error: _plain_body,
+    Goodbye: _plain_body,
+}
+_DECODERS = {
+    "hello": _decode_hello,
+    "welcome": _decode_welcome,
+    "step": _decode_step,
+    "act": _decode_act,
+    "error": _decode_error,
+    "goodbye": _decode_goodbye,
+}
