@@ -72,7 +72,8 @@ class SimulatorPlan:
     """The simulator processes `tether run` starts."""
 
     processes: int = 1
-    """Simulator processes, each connecting to the learner."""
+    """Simulator processes, each connecting to the learner; episodes start once this many
+    have joined, so the work is shared from the first episode."""
     envs: int = 1
     """Environments stepped together in each simulator process."""
 

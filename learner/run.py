@@ -86,6 +86,7 @@ def learn(config: ExperimentConfig, run_dir: Path) -> dict:
         controller=controller,
         records=records,
         idle_timeout_s=config.idle_timeout_s,
+        expected_sims=config.sims.processes,
         message_log=message_log,
         curve=config.curve,
     )

@@ -68,6 +68,7 @@ class LearnerServer:
         controller: Controller,
         records: Sinks,
         idle_timeout_s: float,
+        expected_sims: int = 1,
         message_log: MessageLogWriter | None = None,
         curve: CurveSettings | None = None,
     ) -> None:
@@ -77,6 +78,8 @@ class LearnerServer:
         self.controller = controller
         self.records = records
         self.idle_timeout_s = idle_timeout_s
+        self.expected_sims = expected_sims
+        self._joined: set[str] = set()
         self.message_log = message_log
         self.sessions: dict[bytes, SimSession] = {}
         self.stats: Counter[str] = Counter()
@@ -162,6 +165,7 @@ class LearnerServer:
         if isinstance(message, Hello):
             if session is not None:
                 self._abort_session(identity, "said Hello again")
+            self._joined.add(message.sim_name)
             self.sessions[identity] = SimSession(
                 name=message.sim_name,
                 n_envs=message.n_envs,
@@ -201,6 +205,9 @@ class LearnerServer:
         self._account(session, step)
         acting = np.repeat(ACTING[step.status], step.robots)
         actions = self.controller.actions(session.name, step, acting)
+        if len(self._joined) < self.expected_sims:
+            # Hold the episodes until every expected simulator is in, so they share the work.
+            return Act(seq=step.seq, actions=actions)
         resets = self._resets(session, step)
         if not resets and not any(session.episodes):
             # Nothing left to hand out: release the simulator rather than let it spin idle.

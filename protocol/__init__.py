@@ -1,7 +1,7 @@
 """tether: the wire protocol shared by the simulator and the learner (no Box2D, no torch)."""
 
 from protocol import messages
-from protocol.codec import MAX_MESSAGE_BYTES, ProtocolError, check_act, decode, encode
+from protocol.codec import MAX_MESSAGE_BYTES, ProtocolError, decode, encode
 from protocol.log import LogRecord, MessageLogError, MessageLogReader, MessageLogWriter
 from protocol.messages import PROTOCOL_VERSION
 from protocol.world import EpisodeSpec, WorldSettings
@@ -16,7 +16,6 @@ __all__ = [
     "MessageLogWriter",
     "ProtocolError",
     "WorldSettings",
-    "check_act",
     "decode",
     "encode",
     "messages",

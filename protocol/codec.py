@@ -132,22 +132,6 @@ def decode(data: bytes, max_bytes: int = MAX_MESSAGE_BYTES) -> Message:
         raise ProtocolError("bad_field", str(err), _echo_seq(kind, body)) from None
 
 
-def check_act(act: Act, step: Step) -> None:
-    """Refuse an ``act`` that does not answer ``step``: stale seq, wrong rows, unknown env."""
-    if act.seq != step.seq:
-        raise ProtocolError("out_of_turn", f"act.seq: {act.seq} does not echo Step seq {step.seq}")
-    rows = len(step.obs)
-    if len(act.actions) != rows:
-        raise ProtocolError(
-            "bad_field", f"act.actions: expected shape ({rows}, 2), got {act.actions.shape}"
-        )
-    for i, spec in enumerate(act.resets):
-        if spec.env >= len(step.status):
-            raise ProtocolError(
-                "bad_field", f"act.resets[{i}].env: {spec.env} but {len(step.status)} envs"
-            )
-
-
 # --- the envelope --------------------------------------------------------------------------
 
 

@@ -9,6 +9,7 @@ a missing required key, a value of the wrong type or outside a ``Literal``'s cho
 from __future__ import annotations
 
 import dataclasses
+import functools
 import types
 import typing
 from collections.abc import Mapping
@@ -25,8 +26,7 @@ def from_dict(cls: type[T], data: Any, path: str = "") -> T:
     """Build dataclass ``cls`` from ``data``, checking every key and value."""
     if not isinstance(data, Mapping):
         raise SchemaError(f"{path or cls.__name__}: expected a mapping, got {_kind(data)}")
-    hints = get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    hints, fields = _layout(cls)
     unknown = sorted(set(map(str, data)) - set(fields))
     if unknown:
         allowed = ", ".join(sorted(fields))
@@ -42,6 +42,12 @@ def from_dict(cls: type[T], data: Any, path: str = "") -> T:
         return cls(**values)
     except (ValueError, TypeError) as err:
         raise SchemaError(f"{path or cls.__name__}: {err}") from None
+
+
+@functools.cache
+def _layout(cls: type) -> tuple[dict[str, Any], dict[str, dataclasses.Field]]:
+    """Type hints and init fields of ``cls``; resolving hints is slow, and this runs per message."""
+    return get_type_hints(cls), {f.name: f for f in dataclasses.fields(cls) if f.init}
 
 
 def to_dict(obj: Any) -> Any:
@@ -110,4 +116,6 @@ def _join(path: str, name: str) -> str:
 
 
 def _kind(value: Any) -> str:
-    return f"{type(value).__name__} {value!r}"[:80]
+    """A short description; never the repr of a huge hostile value."""
+    text = repr(value) if isinstance(value, int | float | bool | str | None) else "..."
+    return f"{type(value).__name__} {text[:60]}"

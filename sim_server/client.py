@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import sys
+import time
 from dataclasses import dataclass
 
 import zmq
@@ -19,6 +20,10 @@ from protocol.log import MessageLogWriter
 from protocol.messages import PROTOCOL_VERSION, Act, Error, Goodbye, Hello, Welcome
 from protocol.security import CertificateError, secure_client
 from sim_server.vec_env import BadAct, VecEnv
+
+
+IDLE_POLL_S = 0.02
+"""Pause before asking again while the learner has no episode for us (others still joining)."""
 
 
 class LearnerLost(RuntimeError):
@@ -76,6 +81,8 @@ class SimClient:
                 return reply.reason
             if not isinstance(reply, Act) or reply.seq != step.seq:
                 raise LearnerLost(f"expected Act for seq {step.seq}, got {_describe(reply)}")
+            if not reply.resets and not step.status.any():
+                time.sleep(IDLE_POLL_S)  # nothing to run yet: ask again soon, not in a busy loop
             try:
                 step = envs.apply(reply)
             except BadAct as err:

@@ -13,7 +13,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from protocol import EpisodeSpec, ProtocolError, WorldSettings, check_act, decode, encode
+from protocol import EpisodeSpec, ProtocolError, WorldSettings, decode, encode
 from protocol.arrays import ArrayError, unpack_array
 from protocol.messages import (
     OBS_SIZE,
@@ -291,16 +291,6 @@ def test_encode_refuses_what_decode_would_refuse(msg: Message) -> None:
     with pytest.raises(ProtocolError) as caught:
         encode(msg)
     assert caught.value.code == "bad_field"
-
-
-def test_check_act_refuses_stale_seq_and_wrong_rows() -> None:
-    check_act(make_act(rows=ROWS, seq=STEP.seq), STEP)
-    with pytest.raises(ProtocolError) as stale:
-        check_act(make_act(rows=ROWS, seq=STEP.seq - 1), STEP)
-    assert stale.value.code == "out_of_turn"
-    with pytest.raises(ProtocolError) as rows:
-        check_act(make_act(rows=ROWS + 1, seq=STEP.seq), STEP)
-    assert "act.actions" in rows.value.detail
 
 
 # --- hostile input never escapes as anything but ProtocolError ----------------------------
