@@ -141,10 +141,10 @@ def bench_act(calls: int, rounds: int) -> None:
               f"exploring {result['explore'] * 1e6:5.1f} µs")
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repetitions (~10 s)")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     torch.set_num_threads(1)
     calls, rounds = (20, 3) if args.quick else (100, 5)
     print(f"torch {torch.__version__}, {torch.get_num_threads()} thread, batch {BATCH}, "

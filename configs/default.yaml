@@ -1,13 +1,19 @@
-# The default job of `make run`: the hand-written controller carries the cylinder on the open
-# arena, over the real pipeline (one learner, two simulator processes of two environments each).
-name: baseline-open
+# `make run`: a SHORTENED training run, to see the whole pipeline train — 24 episodes of DDQN
+# in throughput mode (the paper trains 1,000; see configs/ddqn.yaml and docs/training.md).
+# Two simulator processes of four environments each; one learning update per 4 env ticks.
+name: ddqn-short
 seed: 0
-policy: baseline
-message_log: true
+policy: ddqn
+message_log: false
+algorithm:
+  epsilon_decay_per_step: 4.0e-6
 episodes:
-  count: 8
+  count: 24
   robots: 4
   scenario: open
 sims:
   processes: 2
-  envs: 2
+  envs: 4
+training:
+  updates_per_env_tick: 0.25
+  checkpoint_every_episodes: 8

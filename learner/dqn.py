@@ -21,21 +21,17 @@ import torch.nn.functional as F
 
 from learner.networks import QNetwork, adam, hard_update
 from learner.observation import TorchObservationScaler, scale_observations
-from learner.replay import Batch
+from learner.replay import Batch, OffPolicySettings
 from learner.spaces import DiscreteWheelActions
 from protocol.messages import OBS_SIZE
 
 
 @dataclass(frozen=True)
-class DQNConfig:
+class DQNConfig(OffPolicySettings):
     """Hyperparameters of DQN / DDQN; the defaults are the paper's (SPEC §2)."""
 
     learning_rate: float = 1e-4
     """Adam step size."""
-    gamma: float = 0.99997
-    """Discount factor per tick (0.1 s)."""
-    batch_size: int = 100
-    """Transitions per learning step."""
     epsilon_start: float = 1.0
     """Exploration probability before the first learning step."""
     epsilon_end: float = 0.01
@@ -51,17 +47,9 @@ class DQNConfig:
     early errors: returns approach -2/(1-γ) ≈ -67,000."""
     hidden_sizes: tuple[int, ...] = (64, 128)
     """Widths of the hidden layers, ReLU."""
-    replay_capacity: int = 1_000_000
-    """Transitions the replay memory holds."""
-    learning_starts: int = 100
-    """Transitions in memory before the first learning step; at least batch_size."""
-    terminal_on_timeout: bool = False
-    """Original setup: treat the time limit as terminal (no bootstrap from truncated steps)."""
 
     def __post_init__(self) -> None:
-        if self.learning_starts < self.batch_size:
-            raise ValueError(f"learning_starts ({self.learning_starts}) must be at least "
-                             f"batch_size ({self.batch_size})")
+        super().__post_init__()
         if not 0.0 <= self.epsilon_end <= self.epsilon_start <= 1.0:
             raise ValueError("need 0 <= epsilon_end <= epsilon_start <= 1")
         if self.target_update_interval < 1:

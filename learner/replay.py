@@ -9,6 +9,7 @@ target must still bootstrap from it (as SB3's timeout handling does).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
@@ -40,6 +41,28 @@ class Batch(NamedTuple):
 
 
 _FIELDS = Batch._fields
+
+
+@dataclass(frozen=True)
+class OffPolicySettings:
+    """What every learner that trains from this replay memory is configured with (SPEC §2);
+    the algorithm configs extend it with their own hyperparameters."""
+
+    gamma: float = 0.99997
+    """Discount factor per tick (0.1 s)."""
+    batch_size: int = 100
+    """Transitions per learning step."""
+    replay_capacity: int = 1_000_000
+    """Transitions the replay memory holds."""
+    learning_starts: int = 100
+    """Transitions in memory before the first learning step; at least batch_size."""
+    terminal_on_timeout: bool = False
+    """Original setup: treat the time limit as terminal (no bootstrap from truncated steps)."""
+
+    def __post_init__(self) -> None:
+        if self.learning_starts < self.batch_size:
+            raise ValueError(f"learning_starts ({self.learning_starts}) must be at least "
+                             f"batch_size ({self.batch_size})")
 
 
 class ReplayBuffer:

@@ -25,7 +25,7 @@ import torch.nn.functional as F
 
 from learner.networks import Actor, Critic, adam, polyak_update
 from learner.observation import TorchObservationScaler, scale_observations
-from learner.replay import Batch
+from learner.replay import Batch, OffPolicySettings
 from learner.spaces import CONTINUOUS_SCALE_CM_S, ActionScale, ContinuousWheelActions
 from protocol.messages import OBS_SIZE
 
@@ -37,15 +37,11 @@ DDPG_SETTINGS = {"n_critics": 1, "target_noise": 0.0, "policy_delay": 1}
 
 
 @dataclass(frozen=True)
-class TD3Config:
+class TD3Config(OffPolicySettings):
     """Hyperparameters of TD3 / DDPG; the defaults are the paper's TD3 (SPEC §2)."""
 
     learning_rates: Literal["paper", "td3"] = "paper"
     """Adam step sizes: paper 1e-4 for actor and critic; td3 the TD3 paper's 1e-3."""
-    gamma: float = 0.99997
-    """Discount factor per tick (0.1 s)."""
-    batch_size: int = 100
-    """Transitions per learning step."""
     exploration_noise: float = 0.1
     """Std of the Gaussian acting noise, in actor units (fraction of the action range ±1)."""
     target_noise: float = 0.2
@@ -64,17 +60,9 @@ class TD3Config:
     """Widths of the actor's hidden layers, ReLU."""
     critic_hidden_sizes: tuple[int, ...] = (400, 300)
     """Widths of each critic's hidden layers, ReLU."""
-    replay_capacity: int = 1_000_000
-    """Transitions the replay memory holds."""
-    learning_starts: int = 100
-    """Transitions in memory before the first learning step; at least batch_size."""
-    terminal_on_timeout: bool = False
-    """Original setup: treat the time limit as terminal (no bootstrap from truncated steps)."""
 
     def __post_init__(self) -> None:
-        if self.learning_starts < self.batch_size:
-            raise ValueError(f"learning_starts ({self.learning_starts}) must be at least "
-                             f"batch_size ({self.batch_size})")
+        super().__post_init__()
         if self.n_critics < 1 or self.policy_delay < 1:
             raise ValueError("n_critics and policy_delay must be at least 1")
         if min(self.exploration_noise, self.target_noise, self.target_noise_clip) < 0.0:

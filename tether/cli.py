@@ -12,7 +12,9 @@ from typing import Any
 
 import yaml
 
+from learner.checkpoint import CheckpointError
 from learner.config import ConfigError, ExperimentConfig, load_config
+from tether.launch import LaunchError
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -22,9 +24,12 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     try:
         return args.func(args) or 0
-    except (ConfigError, FileExistsError, FileNotFoundError) as err:
+    except (ConfigError, FileExistsError, FileNotFoundError, CheckpointError) as err:
         print(f"tether: {err}", file=sys.stderr)
         return 2
+    except LaunchError as err:
+        print(f"tether {args.command}: {err}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("tether: interrupted", file=sys.stderr)
         return 130
@@ -153,21 +158,16 @@ def _cmd_keys(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from tether.launch import LaunchError, run_experiment
+    from tether.launch import run_experiment
 
     config, run_dir = _load(args)
-    try:
-        run_experiment(args.config, _overrides(args.set), run_dir)
-    except LaunchError as err:
-        print(f"tether run: {err}", file=sys.stderr)
-        return 1
+    run_experiment(args.config, _overrides(args.set), run_dir)
     print(f"tether run: finished, results in {run_dir}", file=sys.stderr)
     return 0
 
 
 def _cmd_eval(args: argparse.Namespace) -> int:
     from tether.evaluate import evaluate
-    from tether.launch import LaunchError
 
     overrides = {
         "policy": args.policy,
@@ -186,25 +186,14 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         overrides["episodes.obstacles"] = args.obstacles
     if args.gate_opening is not None:
         overrides["episodes.gate_opening_m"] = args.gate_opening
-    try:
-        summary = evaluate(overrides, args.config, args.run_dir)
-    except LaunchError as err:
-        print(f"tether eval: {err}", file=sys.stderr)
-        return 1
-    print(json.dumps(summary, indent=2))
+    print(json.dumps(evaluate(overrides, args.config, args.run_dir), indent=2))
     return 0
 
 
 def _cmd_select(args: argparse.Namespace) -> int:
     from tether.evaluate import select_best
-    from tether.launch import LaunchError
 
-    try:
-        choice = select_best(args.run_dir, args.episodes, args.every)
-    except LaunchError as err:
-        print(f"tether select: {err}", file=sys.stderr)
-        return 1
-    print(json.dumps(choice, indent=2))
+    print(json.dumps(select_best(args.run_dir, args.episodes, args.every), indent=2))
     return 0
 
 
