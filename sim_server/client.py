@@ -21,7 +21,6 @@ from protocol.messages import PROTOCOL_VERSION, Act, Error, Goodbye, Hello, Welc
 from protocol.security import CertificateError, secure_client
 from sim_server.vec_env import BadAct, VecEnv
 
-
 IDLE_POLL_S = 0.02
 """Pause before asking again while the learner has no episode for us (others still joining)."""
 

@@ -137,6 +137,39 @@ def test_malformed_messages_get_typed_errors_and_the_learner_keeps_serving(learn
     assert stats["episodes_finished"] == 1
 
 
+def test_an_episode_refused_by_its_simulator_is_handed_out_again(learner_process):
+    process, endpoint, run_dir = learner_process("episodes.count=1", "world.max_ticks=5")
+    context = zmq.Context.instance()
+
+    def simulator(name: str):
+        dealer = context.socket(zmq.DEALER)
+        dealer.setsockopt(zmq.LINGER, 0)
+        dealer.connect(endpoint)
+
+        def ask(message):
+            dealer.send(encode(message))
+            assert dealer.poll(10_000), "learner did not answer"
+            return decode(dealer.recv())
+
+        assert isinstance(ask(Hello(sim_name=name, n_envs=1, pid=os.getpid())), Welcome)
+        return dealer, ask
+
+    first, ask_first = simulator("first")
+    act = ask_first(VecEnv(1, WorldSettings()).initial())
+    (spec,) = act.resets
+    bye = ask_first(Error(code="bad_field", detail="act.actions: nonsense", seq=act.seq))
+    assert isinstance(bye, Goodbye)
+    second, ask_second = simulator("second")
+    (again,) = ask_second(VecEnv(1, WorldSettings()).initial()).resets
+    assert again.seed == spec.seed
+    for dealer in (first, second):
+        dealer.close()
+    process.terminate()
+    process.wait(timeout=20)
+    stats = json.loads((run_dir / "stats.json").read_text())
+    assert stats["refused_by_sim.bad_field"] == 1 and stats["episodes_aborted"] == 1
+
+
 def test_simulator_without_learner_exits_with_a_clear_message():
     with socket.socket() as probe:  # a port nobody listens on
         probe.bind(("127.0.0.1", 0))
