@@ -1,0 +1,14 @@
+"""The committed models still do what docs/results.md says (a small sample of test worlds)."""
+
+from __future__ import annotations
+
+import json
+
+from tests.conftest import tether
+
+
+def test_committed_ddqn_carries_the_cylinder_home():
+    result = tether("eval", "--checkpoint", "models/ddqn-open-4.pt", "--robots", "4",
+                    "--episodes", "8", timeout=300)
+    summary = json.loads(result.stdout)
+    assert summary["episodes"] == 8 and summary["successes"] >= 7
