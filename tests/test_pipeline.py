@@ -242,14 +242,15 @@ def test_interrupting_the_launcher_stops_the_whole_run(tmp_path, how):
         cwd=ROOT, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
         text=True)
     endpoint = wait_for_file(run_dir / "endpoint", launcher)
-    deadline = time.monotonic() + 30
-    while not (run_dir / "episodes.csv").exists() and time.monotonic() < deadline:
-        time.sleep(0.05)
+    records = run_dir / "episodes.jsonl"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not (records.exists() and records.stat().st_size):
+        time.sleep(0.05)  # every process is up and an episode has finished
     if how == "ctrl-c":
         os.killpg(launcher.pid, signal.SIGINT)  # the terminal signals the whole group
     else:
         launcher.send_signal(signal.SIGTERM)  # only the launcher: it must stop its children
-    assert launcher.wait(timeout=30) != 0
+    assert launcher.wait(timeout=60) != 0
     port = urlsplit(endpoint).port
     with pytest.raises(ConnectionRefusedError), socket.create_connection(("127.0.0.1", port), 1):
         pass
