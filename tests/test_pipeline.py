@@ -137,33 +137,58 @@ def test_malformed_messages_get_typed_errors_and_the_learner_keeps_serving(learn
     assert stats["episodes_finished"] == 1
 
 
-def test_an_episode_refused_by_its_simulator_is_handed_out_again(learner_process):
-    process, endpoint, run_dir = learner_process("episodes.count=1", "world.max_ticks=5")
+@pytest.fixture
+def simulator_socket(learner_process):
+    """A hand-driven simulator: (learner process, run dir, connect(name) -> ask)."""
     context = zmq.Context.instance()
+    sockets = []
 
-    def simulator(name: str):
-        dealer = context.socket(zmq.DEALER)
-        dealer.setsockopt(zmq.LINGER, 0)
-        dealer.connect(endpoint)
+    def start(*sets):
+        process, endpoint, run_dir = learner_process(*sets)
 
-        def ask(message):
-            dealer.send(encode(message))
-            assert dealer.poll(10_000), "learner did not answer"
-            return decode(dealer.recv())
+        def connect(name: str):
+            dealer = context.socket(zmq.DEALER)
+            dealer.setsockopt(zmq.LINGER, 0)
+            dealer.connect(endpoint)
+            sockets.append(dealer)
 
-        assert isinstance(ask(Hello(sim_name=name, n_envs=1, pid=os.getpid())), Welcome)
-        return dealer, ask
+            def ask(message):
+                dealer.send(encode(message))
+                assert dealer.poll(10_000), "learner did not answer"
+                return decode(dealer.recv())
 
-    first, ask_first = simulator("first")
+            assert isinstance(ask(Hello(sim_name=name, n_envs=1, pid=os.getpid())), Welcome)
+            return ask
+
+        return process, run_dir, connect
+
+    yield start
+    for dealer in sockets:
+        dealer.close()
+
+
+def test_a_silent_simulators_episode_is_handed_out_again(simulator_socket):
+    process, run_dir, connect = simulator_socket("episodes.count=1", "idle_timeout_s=1")
+    (spec,) = connect("silent")(VecEnv(1, WorldSettings()).initial()).resets
+    time.sleep(1.5)  # past the learner's idle timeout
+    (again,) = connect("next")(VecEnv(1, WorldSettings()).initial()).resets
+    assert again.seed == spec.seed
+    process.terminate()
+    process.wait(timeout=20)
+    stats = json.loads((run_dir / "stats.json").read_text())
+    assert stats["episodes_aborted"] == 1
+
+
+def test_an_episode_refused_by_its_simulator_is_handed_out_again(simulator_socket):
+    process, run_dir, connect = simulator_socket("episodes.count=1", "world.max_ticks=5")
+
+    ask_first = connect("first")
     act = ask_first(VecEnv(1, WorldSettings()).initial())
     (spec,) = act.resets
     bye = ask_first(Error(code="bad_field", detail="act.actions: nonsense", seq=act.seq))
     assert isinstance(bye, Goodbye)
-    second, ask_second = simulator("second")
-    (again,) = ask_second(VecEnv(1, WorldSettings()).initial()).resets
+    (again,) = connect("second")(VecEnv(1, WorldSettings()).initial()).resets
     assert again.seed == spec.seed
-    for dealer in (first, second):
-        dealer.close()
     process.terminate()
     process.wait(timeout=20)
     stats = json.loads((run_dir / "stats.json").read_text())
