@@ -22,6 +22,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     # SIGTERM unwinds like Ctrl-C: a learner closes its records, a launcher stops its children.
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
+    # Ctrl-C too, even when started from a shell that ignores SIGINT for background jobs.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         return args.func(args) or 0
     except (ConfigError, FileExistsError, FileNotFoundError, CheckpointError) as err:
