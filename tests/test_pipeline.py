@@ -205,27 +205,9 @@ def test_simulator_without_learner_exits_with_a_clear_message():
     assert "no answer" in result.stderr and "Traceback" not in result.stderr
 
 
-def test_simulator_refuses_an_unreadable_answer():
-    context = zmq.Context.instance()
-    router = context.socket(zmq.ROUTER)
-    router.setsockopt(zmq.LINGER, 0)
-    port = router.bind_to_random_port("tcp://127.0.0.1")
-    sim = subprocess.Popen([sys.executable, "-m", "sim_server", "--endpoint",
-                            f"tcp://127.0.0.1:{port}", "--reply-timeout", "10"],
-                           cwd=ROOT, stderr=subprocess.PIPE, text=True)
-    try:
-        assert router.poll(20_000)
-        identity, _ = router.recv_multipart()
-        router.send_multipart([identity, b"\x92\x01"])
-        assert sim.wait(timeout=20) == 2
-        assert "unreadable answer" in sim.stderr.read()
-    finally:
-        router.close()
-        if sim.poll() is None:
-            sim.kill()
-
-
-def test_simulator_answers_a_bad_act_with_a_typed_error():
+@pytest.fixture
+def fake_learner():
+    """A ROUTER the test drives by hand, and a real simulator process connected to it."""
     context = zmq.Context.instance()
     router = context.socket(zmq.ROUTER)
     router.setsockopt(zmq.LINGER, 0)
@@ -234,28 +216,39 @@ def test_simulator_answers_a_bad_act_with_a_typed_error():
                             f"tcp://127.0.0.1:{port}", "--reply-timeout", "10"],
                            cwd=ROOT, stderr=subprocess.PIPE, text=True)
 
-    def receive():
-        assert router.poll(20_000)
+    def receive() -> tuple[bytes, bytes]:
+        assert router.poll(20_000), "the simulator sent nothing"
         identity, payload = router.recv_multipart()
-        return identity, decode(payload)
+        return identity, payload
 
-    try:
-        identity, hello = receive()
-        assert isinstance(hello, Hello)
-        router.send_multipart([identity, encode(Welcome(run_id="t", world=WorldSettings()))])
-        _, first = receive()
-        wrong_rows = Act(seq=first.seq, actions=np.zeros((3, 2), np.float32))
-        router.send_multipart([identity, encode(wrong_rows)])
-        _, refusal = receive()
-        assert isinstance(refusal, Error) and refusal.code == "bad_field"
-        assert "actions" in refusal.detail and refusal.seq == first.seq
-        router.send_multipart([identity, encode(Goodbye(reason="sorry"))])
-        assert sim.wait(timeout=20) == 2
-        assert "cannot apply" in sim.stderr.read()
-    finally:
-        router.close()
-        if sim.poll() is None:
-            sim.kill()
+    yield router, sim, receive
+    router.close()
+    if sim.poll() is None:
+        sim.kill()
+
+
+def test_simulator_refuses_an_unreadable_answer(fake_learner):
+    router, sim, receive = fake_learner
+    identity, _ = receive()
+    router.send_multipart([identity, b"\x92\x01"])
+    assert sim.wait(timeout=20) == 2
+    assert "unreadable answer" in sim.stderr.read()
+
+
+def test_simulator_answers_a_bad_act_with_a_typed_error(fake_learner):
+    router, sim, receive = fake_learner
+    identity, hello = receive()
+    assert isinstance(decode(hello), Hello)
+    router.send_multipart([identity, encode(Welcome(run_id="t", world=WorldSettings()))])
+    first = decode(receive()[1])
+    wrong_rows = Act(seq=first.seq, actions=np.zeros((3, 2), np.float32))
+    router.send_multipart([identity, encode(wrong_rows)])
+    refusal = decode(receive()[1])
+    assert isinstance(refusal, Error) and refusal.code == "bad_field"
+    assert "actions" in refusal.detail and refusal.seq == first.seq
+    router.send_multipart([identity, encode(Goodbye(reason="sorry"))])
+    assert sim.wait(timeout=20) == 2
+    assert "cannot apply" in sim.stderr.read()
 
 
 @pytest.mark.parametrize("how", ["ctrl-c", "sigterm"])
