@@ -1,9 +1,4 @@
-"""`tether learn`: one learner process for one run directory.
-
-The run directory holds everything a run leaves: the resolved config, the endpoint it bound
-(so simulators and the launcher find it without guessing ports), the episode records, the
-message log, the server's stats and a summary.
-"""
+"""`tether learn`: one learner process for one run directory (see learner/run_dir.py)."""
 
 from __future__ import annotations
 
@@ -21,15 +16,19 @@ from learner.metrics import ProgressSink, Sinks, TensorBoardSink
 from learner.policies import BaselinePolicy, RandomPolicy
 from learner.records import RecordWriter, read_records, summarize
 from learner.replay import ReplayBuffer
+from learner.run_dir import (
+    CHECKPOINT_DIR,
+    CONFIG_FILE,
+    ENDPOINT_FILE,
+    MESSAGE_LOG_FILE,
+    SUMMARY_FILE,
+    prepare_run_dir,
+    write_atomically,
+)
 from learner.server import LearnerServer
 from learner.trainer import TrainingController, load_trained
 from protocol.log import MessageLogWriter
 from protocol.schema import to_dict
-
-ENDPOINT_FILE = "endpoint"
-SUMMARY_FILE = "summary.json"
-MESSAGE_LOG_FILE = "messages.tlog"
-CHECKPOINT_DIR = "checkpoints"
 
 
 def make_controller(config: ExperimentConfig, run_dir: Path) -> Controller:
@@ -56,17 +55,10 @@ def make_controller(config: ExperimentConfig, run_dir: Path) -> Controller:
     )
 
 
-def prepare_run_dir(run_dir: Path) -> None:
-    """Create the run directory; refuse one that already holds a run."""
-    run_dir.mkdir(parents=True, exist_ok=True)
-    if (run_dir / "config.yaml").exists():
-        raise FileExistsError(f"{run_dir} already holds a run; choose another --run-dir")
-
-
 def learn(config: ExperimentConfig, run_dir: Path) -> dict:
     """Serve simulators until the plan is complete; returns the run's summary."""
     prepare_run_dir(run_dir)
-    (run_dir / "config.yaml").write_text(dump_config(config))
+    (run_dir / CONFIG_FILE).write_text(dump_config(config))
     message_log = None
     if config.message_log:
         header = {"role": "learner", "config": to_dict(config)}
@@ -90,7 +82,7 @@ def learn(config: ExperimentConfig, run_dir: Path) -> dict:
         message_log=message_log,
         curve=config.curve,
     )
-    _write_atomically(run_dir / ENDPOINT_FILE, server.endpoint + "\n")
+    write_atomically(run_dir / ENDPOINT_FILE, server.endpoint + "\n")
     print(f"learner: serving {server.endpoint}, run directory {run_dir}", flush=True)
     try:
         server.serve()
@@ -100,17 +92,10 @@ def learn(config: ExperimentConfig, run_dir: Path) -> dict:
         records.close()
         server.write_stats(run_dir / "stats.json")
     summary = summarize(read_records(run_dir))
-    _write_atomically(run_dir / SUMMARY_FILE, json.dumps(summary, indent=2) + "\n")
+    write_atomically(run_dir / SUMMARY_FILE, json.dumps(summary, indent=2) + "\n")
     return summary
 
 
 def _ignore_stop_signals() -> None:
     for number in (signal.SIGINT, signal.SIGTERM):
         signal.signal(number, signal.SIG_IGN)
-
-
-def _write_atomically(path: Path, text: str) -> None:
-    """Readers (the launcher polls for the endpoint) never see a half-written file."""
-    partial = path.with_name(path.name + ".partial")
-    partial.write_text(text)
-    partial.replace(path)

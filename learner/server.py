@@ -209,8 +209,9 @@ class LearnerServer:
             # Hold the episodes until every expected simulator is in, so they share the work.
             return Act(seq=step.seq, actions=actions)
         resets = self._resets(session, step)
-        if not resets and not any(session.episodes):
-            # Nothing left to hand out: release the simulator rather than let it spin idle.
+        if self.director.complete and not any(session.episodes):
+            # Only when every episode has finished: until then an idle simulator stays, to take
+            # over the episodes of one that fails.
             del self.sessions[identity]
             self.controller.forget(session.name)
             return Goodbye(reason="run complete")

@@ -274,3 +274,24 @@ def test_interrupting_the_launcher_stops_the_whole_run(tmp_path, how):
         pass
     assert (run_dir / "stats.json").exists()  # the learner unwound and wrote its stats
 
+
+
+def test_a_simulator_killed_mid_episode_costs_only_its_unfinished_episode(learner_process):
+    process, endpoint, run_dir = learner_process(
+        "episodes.count=3", "episodes.robots=2", "idle_timeout_s=1", "sims.processes=2")
+    sims = [subprocess.Popen([sys.executable, "-m", "sim_server", "--endpoint", endpoint,
+                              "--name", name], cwd=ROOT, stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL) for name in ("doomed", "steady")]
+    try:
+        time.sleep(3)  # both joined and mid-episode: 2 robots need ~2,000 ticks to the goal
+        sims[0].send_signal(signal.SIGKILL)
+        assert process.wait(timeout=120) == 0
+    finally:
+        for sim in sims:
+            if sim.poll() is None:
+                sim.kill()
+    records = read_records(run_dir)
+    assert sorted(r["episode"] for r in records) == [0, 1, 2]
+    assert {r["sim"] for r in records} <= {"doomed", "steady"}
+    stats = json.loads((run_dir / "stats.json").read_text())
+    assert stats["episodes_aborted"] == 1 and stats["episodes_finished"] == 3

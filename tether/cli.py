@@ -12,7 +12,6 @@ from typing import Any
 
 import yaml
 
-from learner.checkpoint import CheckpointError
 from learner.config import ConfigError, ExperimentConfig, load_config
 from tether.launch import LaunchError
 
@@ -26,7 +25,7 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         return args.func(args) or 0
-    except (ConfigError, FileExistsError, FileNotFoundError, CheckpointError) as err:
+    except (ConfigError, FileExistsError, FileNotFoundError) as err:
         print(f"tether: {err}", file=sys.stderr)
         return 2
     except LaunchError as err:
@@ -134,10 +133,15 @@ def _load(args: argparse.Namespace) -> tuple[ExperimentConfig, Path]:
 
 
 def _cmd_learn(args: argparse.Namespace) -> int:
+    from learner.checkpoint import CheckpointError
     from learner.run import learn
 
     config, run_dir = _load(args)
-    summary = learn(config, run_dir)
+    try:
+        summary = learn(config, run_dir)
+    except CheckpointError as err:
+        print(f"tether learn: {err}", file=sys.stderr)
+        return 2
     print(f"learner: done, {json.dumps(summary)}", flush=True)
     return 0
 

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from learner.config import load_config
-from learner.run import CHECKPOINT_DIR, SUMMARY_FILE
+from learner.run_dir import CHECKPOINT_DIR, SUMMARY_FILE
 from tether.launch import run_experiment
 
 ENVS_MAX = 16

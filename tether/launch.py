@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from learner.config import load_config
-from learner.run import ENDPOINT_FILE
+from learner.run_dir import ENDPOINT_FILE
 
 ENDPOINT_WAIT_S = 60.0
 SIM_EXIT_WAIT_S = 15.0
