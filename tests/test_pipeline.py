@@ -77,6 +77,7 @@ def test_replay_verify_catches_a_changed_observation(two_sim_run, tmp_path):
 def test_replay_info_and_render(two_sim_run, tmp_path):
     info = json.loads(tether("replay", "info", str(two_sim_run / "messages.tlog")).stdout)
     assert len(info["episodes"]) == 6 and all(e["finished"] for e in info["episodes"])
+    assert {e["sim"] for e in info["episodes"]} == {"sim-0", "sim-1"}
     out = tmp_path / "episode.png"
     tether("replay", "render", str(two_sim_run / "messages.tlog"), "--episode", "2", "--out", str(out))
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 10_000

@@ -75,7 +75,9 @@ def episodes(path: Path) -> Iterator[LoggedEpisode]:
     for peer, talk in conversations(path).items():
         running: dict[int, LoggedEpisode] = {}
         for _, _, message in talk:
-            if isinstance(message, Act):
+            if isinstance(message, Hello):
+                peer = message.sim_name  # the name the records use, not the socket identity
+            elif isinstance(message, Act):
                 for spec in message.resets:
                     running[spec.env] = LoggedEpisode(number=number, peer=peer, spec=spec)
                     number += 1
