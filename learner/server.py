@@ -23,8 +23,7 @@ from learner.controller import Controller
 from learner.director import Director
 from learner.metrics import Sinks
 from learner.records import EpisodeRecord
-from protocol.codec import ProtocolError, decode, encode
-from protocol.limits import TRANSPORT_LIMIT_BYTES
+from protocol.codec import TRANSPORT_LIMIT_BYTES, ProtocolError, decode, encode
 from protocol.log import MessageLogWriter
 from protocol.messages import Act, EnvStatus, Error, Goodbye, Hello, Step, Welcome
 from protocol.security import secure_server
@@ -208,7 +207,7 @@ class LearnerServer:
         if len(self._joined) < self.expected_sims:
             # Hold the episodes until every expected simulator is in, so they share the work.
             return Act(seq=step.seq, actions=actions)
-        resets = self._resets(session, step)
+        resets = self._resets(session)
         if self.director.complete and not any(session.episodes):
             # Only when every episode has finished: until then an idle simulator stays, to take
             # over the episodes of one that fails.
@@ -267,7 +266,8 @@ class LearnerServer:
         session.episodes[env] = None
         self.stats["episodes_finished"] += 1
 
-    def _resets(self, session: SimSession, step: Step) -> list[EpisodeSpec]:
+    def _resets(self, session: SimSession) -> list[EpisodeSpec]:
+        """Start the director's next episodes in this simulator's free environments."""
         resets = []
         for env in range(session.n_envs):
             if session.episodes[env] is not None:

@@ -37,6 +37,10 @@ from protocol.world import MAX_ROBOTS_PER_ENV, EpisodeSpec, WorldSettings
 
 MAX_MESSAGE_BYTES = 64 * 2**20
 """Largest frame ``decode`` accepts unless told otherwise; checked before unpacking."""
+TRANSPORT_LIMIT_BYTES = 2 * MAX_MESSAGE_BYTES
+"""libzmq's cap on an incoming frame (ZMQ_MAXMSGSIZE on both sockets): a frame a little over
+MAX_MESSAGE_BYTES is still answered with ``too_large``; past this the connection is dropped
+before the frame is buffered, so no peer can make a process allocate without bound."""
 MAX_STR_LEN = 4096
 """Longest string field, in characters."""
 MAX_ENVS = 65536

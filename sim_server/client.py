@@ -14,8 +14,7 @@ from dataclasses import dataclass
 
 import zmq
 
-from protocol.codec import ProtocolError, decode, encode
-from protocol.limits import TRANSPORT_LIMIT_BYTES
+from protocol.codec import TRANSPORT_LIMIT_BYTES, ProtocolError, decode, encode
 from protocol.log import MessageLogWriter
 from protocol.messages import PROTOCOL_VERSION, Act, Error, Goodbye, Hello, Welcome
 from protocol.security import CertificateError, secure_client
