@@ -30,6 +30,8 @@ def test_train_checkpoint_select_and_evaluate(tmp_path, algorithm):
     choice = json.loads(tether("select", str(run_dir), "--episodes", "2", "--every", "2").stdout)
     assert [t["checkpoint"] for t in choice["tried"]] == ["episode-00001.pt", "episode-00003.pt"]
     assert (run_dir / "best.pt").is_file() and choice["best"]["episodes"] == 2
+    newest = json.loads(tether("select", str(run_dir), "--episodes", "1", "--last", "1").stdout)
+    assert [t["checkpoint"] for t in newest["tried"]] == ["episode-00003.pt"]
 
     short = tmp_path / "short.yaml"
     short.write_text("world: {max_ticks: 60}\n")

@@ -85,6 +85,7 @@ def _parser() -> argparse.ArgumentParser:
     select.add_argument("run_dir", type=Path)
     select.add_argument("--episodes", type=int, default=20, help="validation episodes each")
     select.add_argument("--every", type=int, default=1, help="try every Nth checkpoint")
+    select.add_argument("--last", type=int, default=None, help="try at most the N newest of those")
     select.set_defaults(func=_cmd_select)
 
     plot = commands.add_parser("plot", help="draw learning curves of one or more run directories")
@@ -199,7 +200,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
 def _cmd_select(args: argparse.Namespace) -> int:
     from tether.evaluate import select_best
 
-    print(json.dumps(select_best(args.run_dir, args.episodes, args.every), indent=2))
+    print(json.dumps(select_best(args.run_dir, args.episodes, args.every, args.last), indent=2))
     return 0
 
 

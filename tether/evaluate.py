@@ -38,9 +38,11 @@ def evaluate(overrides: dict[str, Any], config_path: str | None = None,
         return json.loads((target / SUMMARY_FILE).read_text())
 
 
-def select_best(run_dir: Path, episodes: int, every: int = 1) -> dict[str, Any]:
-    """Evaluate the run's checkpoints on validation seeds; copy the best to RUN_DIR/best.pt."""
-    checkpoints = sorted((run_dir / CHECKPOINT_DIR).glob("*.pt"))[::-1][::every][::-1]
+def select_best(run_dir: Path, episodes: int, every: int = 1,
+                last: int | None = None) -> dict[str, Any]:
+    """Evaluate the run's checkpoints (every ``every``-th counted from the newest, at most
+    ``last`` of them) on validation seeds; copy the best to RUN_DIR/best.pt."""
+    checkpoints = sorted((run_dir / CHECKPOINT_DIR).glob("*.pt"))[::-1][::every][:last][::-1]
     if not checkpoints:
         raise FileNotFoundError(f"{run_dir / CHECKPOINT_DIR} holds no checkpoints")
     trained = load_config(run_dir / "config.yaml")
