@@ -3,6 +3,7 @@
 import pytest
 
 from learner.config import ConfigError, load_config
+from tests.conftest import ROOT
 
 
 def write(tmp_path, text):
@@ -50,3 +51,9 @@ def test_unreadable_and_invalid_yaml(tmp_path):
         load_config(tmp_path / "missing.yaml")
     with pytest.raises(ConfigError, match="not valid YAML"):
         load_config(write(tmp_path, "a: [1, 2"))
+
+
+@pytest.mark.parametrize("path", sorted(ROOT.glob("configs/*.yaml")), ids=lambda p: p.name)
+def test_every_shipped_config_loads(path):
+    config = load_config(path)
+    assert config.name and config.episodes.count >= 1
