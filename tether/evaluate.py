@@ -16,6 +16,7 @@ from typing import Any
 
 from learner.config import load_config
 from learner.run_dir import CHECKPOINT_DIR, SUMMARY_FILE
+from protocol.schema import to_dict
 from tether.launch import run_experiment
 
 ENVS_MAX = 16
@@ -59,7 +60,7 @@ def select_best(run_dir: Path, episodes: int, every: int = 1,
             else plan.gate_opening_m,
             "episodes.failure_max_fraction": plan.failure_max_fraction,
             "episodes.seed_stream": "validation",
-            "world": _plain(trained.world),
+            "world": to_dict(trained.world),
         })
         results.append({"checkpoint": checkpoint.name} | summary)
     # Best success rate; among equals the faster one, then the later one.
@@ -70,8 +71,3 @@ def select_best(run_dir: Path, episodes: int, every: int = 1,
     (run_dir / SELECTION_FILE).write_text(json.dumps(choice, indent=2) + "\n")
     return choice
 
-
-def _plain(settings: Any) -> dict[str, Any]:
-    from protocol.schema import to_dict
-
-    return to_dict(settings)

@@ -69,10 +69,10 @@ def conversations(path: Path) -> dict[str, list[tuple[bool, bytes, object]]]:
     return talks
 
 
-def episodes(path: Path) -> Iterator[LoggedEpisode]:
-    """Every episode of the log, numbered in the order they started."""
+def episodes(talks: dict[str, list[tuple[bool, bytes, object]]]) -> Iterator[LoggedEpisode]:
+    """Every episode of the decoded log (``conversations``), numbered in the order they started."""
     number = 0
-    for peer, talk in conversations(path).items():
+    for peer, talk in talks.items():
         running: dict[int, LoggedEpisode] = {}
         for _, _, message in talk:
             if isinstance(message, Hello):
@@ -110,9 +110,9 @@ def _collect(step: Step, running: dict[int, LoggedEpisode]) -> Iterator[LoggedEp
 
 def describe(path: Path) -> dict:
     """What a log holds: its header, message counts and a line per episode."""
-    reader = MessageLogReader(path)
+    talks = conversations(path)  # decoding is the cost of a long log: do it once
     counts: dict[str, int] = {}
-    for _, talk in conversations(path).items():
+    for talk in talks.values():
         for _, _, message in talk:
             name = type(message).__name__
             counts[name] = counts.get(name, 0) + 1
@@ -120,9 +120,9 @@ def describe(path: Path) -> dict:
         {"episode": e.number, "sim": e.peer, "env": e.spec.env, "seed": e.spec.seed,
          "robots": e.spec.robots, "scenario": e.spec.scenario, "ticks": e.ticks,
          "success": e.success, "finished": e.finished}
-        for e in sorted(episodes(path), key=lambda e: e.number)
+        for e in sorted(episodes(talks), key=lambda e: e.number)
     ]
-    return {"header": reader.header, "messages": counts, "episodes": listed}
+    return {"header": MessageLogReader(path).header, "messages": counts, "episodes": listed}
 
 
 def verify(path: Path) -> VerifyReport:
@@ -164,7 +164,7 @@ def render_episode(path: Path, number: int, out: Path) -> None:
     """Draw episode ``number`` of the log (see `tether replay info`) to a PNG."""
     from sim_server.render import render_trajectory
 
-    for episode in episodes(path):
+    for episode in episodes(conversations(path)):
         if episode.number == number:
             break
     else:
