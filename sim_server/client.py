@@ -3,6 +3,15 @@
 The simulator never decides the experiment: it introduces itself (Hello), builds the world of
 the Welcome, and then answers each Act with the next Step of all its environments, starting
 whatever episodes the Act names, until the learner says Goodbye.
+
+It survives a learner that misbehaves or goes away (docs/protocol.md, Reliability):
+- a reply it cannot use (unreadable, out of turn, an Act that ``VecEnv.apply`` refuses) is
+  answered with a typed ``Error`` and counted; the worlds are untouched and the simulator
+  waits for another answer to the same turn;
+- a learner that falls silent, drops the connection or no longer knows us (``unknown_peer``)
+  is rejoined Lazy-Pirate style: close the socket, open a fresh one, say Hello again, with
+  exponential backoff, for at most ``rejoin_s``; the episodes in flight are dropped (the
+  learner hands them out again).
 """
 
 from __future__ import annotations
@@ -10,11 +19,13 @@ from __future__ import annotations
 import os
 import sys
 import time
-from dataclasses import dataclass
+from collections import Counter
+from dataclasses import dataclass, field
 
 import zmq
+from zmq.utils.monitor import recv_monitor_message
 
-from protocol.codec import TRANSPORT_LIMIT_BYTES, ProtocolError, decode, encode
+from protocol.codec import MAX_STR_LEN, TRANSPORT_LIMIT_BYTES, ProtocolError, decode, encode
 from protocol.log import MessageLogWriter
 from protocol.messages import PROTOCOL_VERSION, Act, Error, Goodbye, Hello, Welcome
 from protocol.security import CertificateError, secure_client
@@ -22,10 +33,22 @@ from sim_server.vec_env import BadAct, VecEnv
 
 IDLE_POLL_S = 0.02
 """Pause before asking again while the learner has no episode for us (others still joining)."""
+BACKOFF_FIRST_S = 0.25
+"""Wait before the first attempt to rejoin a lost learner; doubled after every attempt ..."""
+BACKOFF_CAP_S = 5.0
+"""... up to this (the ZeroMQ guide's Paranoid Pirate backoff)."""
 
 
 class LearnerLost(RuntimeError):
-    """The learner did not answer in time or answered with something unusable."""
+    """The learner fell silent, closed the connection, or no longer knows us: rejoin it."""
+
+
+class LearnerRefused(RuntimeError):
+    """The learner refused what we sent with an Error: our bug, and we cannot go on."""
+
+
+class GaveUp(RuntimeError):
+    """The learner stayed lost for the whole rejoin budget."""
 
 
 @dataclass(frozen=True)
@@ -39,7 +62,9 @@ class SimOptions:
     envs: int = 1
     """Environments stepped together in this process."""
     reply_timeout_s: float = 60.0
-    """Give up when the learner has not answered for this long."""
+    """The learner is lost when it has not answered for this long."""
+    rejoin_s: float = 60.0
+    """Keep trying to rejoin a lost learner for this long, s; 0 never rejoins."""
     message_log: str | None = None
     """Write every message this process sends and receives to this file."""
     server_certificate: str | None = None
@@ -48,69 +73,212 @@ class SimOptions:
     """CURVE: this simulator's secret certificate, listed by the learner."""
 
 
+@dataclass(frozen=True)
+class Farewell:
+    """How a run with the learner ended: its Goodbye, and our refusal that it answered, if any."""
+
+    reason: str
+    after_refusal: str | None = None
+
+
+@dataclass
+class Rejoining:
+    """Attempts to rejoin a lost learner: exponential backoff inside a total budget."""
+
+    budget_s: float
+    why: str
+    started: float = field(default_factory=time.monotonic)
+    attempts: int = 0
+
+    def remaining_s(self) -> float:
+        return self.started + self.budget_s - time.monotonic()
+
+    def next_delay_s(self) -> float | None:
+        """Seconds to wait before the next attempt, None when the budget is spent."""
+        remaining = self.remaining_s()
+        if remaining <= 0:
+            return None
+        self.attempts += 1
+        return min(BACKOFF_FIRST_S * 2 ** (self.attempts - 1), BACKOFF_CAP_S, remaining)
+
+
 class SimClient:
-    """One DEALER socket in strict turns with the learner."""
+    """One DEALER socket at a time in strict turns with the learner."""
 
     def __init__(self, options: SimOptions) -> None:
         self.options = options
+        self.stats: Counter[str] = Counter()
         self._context = zmq.Context.instance()
-        self.socket = self._context.socket(zmq.DEALER)
-        self.socket.setsockopt(zmq.LINGER, 0)
-        self.socket.setsockopt(zmq.MAXMSGSIZE, TRANSPORT_LIMIT_BYTES)
-        if options.server_certificate or options.certificate:
-            secure_client(self.socket, options.server_certificate, options.certificate)
-        self.socket.connect(options.endpoint)
+        self._poller = zmq.Poller()
+        self._refusal: str | None = None
+        self.socket, self._monitor = self._open_socket()
         self.log = None
         if options.message_log:
             header = {"role": "sim", "name": options.name, "endpoint": options.endpoint}
             self.log = MessageLogWriter(options.message_log, header)
 
-    def run(self) -> str:
-        """Serve the learner until it says Goodbye; returns its reason."""
-        welcome = self._exchange(Hello(sim_name=self.options.name, n_envs=self.options.envs,
-                                       pid=os.getpid()))
-        if not isinstance(welcome, Welcome):
-            raise LearnerLost(f"expected Welcome, got {type(welcome).__name__}")
-        envs = VecEnv(self.options.envs, welcome.world)
-        step = envs.initial()
+    def run(self) -> Farewell:
+        """Serve the learner, rejoining it when it is lost, until it says Goodbye."""
+        rejoining = None
         while True:
-            reply = self._exchange(step)
-            if isinstance(reply, Goodbye):
-                return reply.reason
-            if not isinstance(reply, Act) or reply.seq != step.seq:
-                raise LearnerLost(f"expected Act for seq {step.seq}, got {_describe(reply)}")
-            if not reply.resets and not step.status.any():
-                time.sleep(IDLE_POLL_S)  # nothing to run yet: ask again soon, not in a busy loop
             try:
-                step = envs.apply(reply)
-            except BadAct as err:
-                # Refuse it in words the learner understands; the worlds are left untouched.
-                answer = self._exchange(Error(code=err.code, detail=str(err), seq=reply.seq))
-                raise LearnerLost(f"learner sent an Act we cannot apply ({err}); "
-                                  f"it answered {_describe(answer)}") from None
+                welcome = self._join(rejoining)
+                if rejoining is not None:
+                    self._note_rejoined()
+                    rejoining = None
+                if isinstance(welcome, Goodbye):
+                    return self._farewell(welcome)
+                return self._serve(welcome)
+            except LearnerLost as lost:
+                rejoining = rejoining or Rejoining(self.options.rejoin_s, str(lost))
+                self._rejoin(rejoining)
 
     def close(self) -> None:
-        self.socket.close(linger=0)
+        self._close_socket()
         if self.log is not None:
             self.log.close()
 
-    def _exchange(self, message):
+    def summary(self) -> str:
+        """The counts for the exit line, e.g. '; 2 bad messages from the learner answered ...'."""
+        text = ""
+        errors = {k.removeprefix("errors."): n for k, n in self.stats.items() if k.startswith("errors.")}
+        if errors:
+            counts = ", ".join(f"{code} {n}" for code, n in sorted(errors.items()))
+            text += (f"; {sum(errors.values())} bad messages from the learner answered with "
+                     f"errors ({counts})")
+        if self.stats["rejoins"]:
+            text += f"; rejoined the learner {self.stats['rejoins']} times"
+        return text
+
+    # --- one session: Hello, Welcome, then Steps and Acts -------------------------------------
+
+    def _join(self, rejoining: Rejoining | None) -> Welcome | Goodbye:
+        """Say Hello; while rejoining, wait no longer than the budget has left."""
+        wait_s = self.options.reply_timeout_s
+        if rejoining is not None:
+            wait_s = max(0.0, min(wait_s, rejoining.remaining_s()))
+        self._send(Hello(sim_name=self.options.name, n_envs=self.options.envs, pid=os.getpid()))
+        return self._answer(Welcome, wait_s)
+
+    def _note_rejoined(self) -> None:
+        self.stats["rejoins"] += 1
+        print(f"sim {self.options.name}: rejoined the learner at {self.options.endpoint}",
+              file=sys.stderr, flush=True)
+
+    def _serve(self, welcome: Welcome) -> Farewell:
+        """Step the Welcome's world as the Acts say; a fresh VecEnv per session."""
+        envs = VecEnv(self.options.envs, welcome.world)
+        step = envs.initial()
+        self._send(step)
+        while True:
+            act = self._answer(Act, self.options.reply_timeout_s)
+            if isinstance(act, Goodbye):
+                return self._farewell(act)
+            try:
+                next_step = envs.apply(act)
+            except BadAct as err:
+                self._refuse(err.code, str(err), act.seq)  # the worlds are left as they were
+                continue
+            if not act.resets and not step.status.any():
+                time.sleep(IDLE_POLL_S)  # nothing to run yet: ask again soon, not in a busy loop
+            step = next_step
+            self._send(step)
+
+    def _answer(self, expected: type, wait_s: float) -> Welcome | Act | Goodbye:
+        """The learner's answer to what we sent last: an ``expected`` message or Goodbye.
+
+        Anything else is refused with a typed Error, and we wait for another answer to the
+        same turn; an Error from the learner ends the session (LearnerLost or LearnerRefused).
+        """
+        while True:
+            frame = self._receive(wait_s)
+            try:
+                reply = decode(frame)
+            except ProtocolError as err:
+                self._refuse(err.code, err.detail, err.seq)
+                continue
+            if isinstance(reply, expected | Goodbye):
+                return reply
+            if isinstance(reply, Error):
+                raise self._refused_by_learner(reply)
+            self._refuse("out_of_turn", f"expected {expected.__name__} or Goodbye, got "
+                                        f"{_describe(reply)}", getattr(reply, "seq", -1))
+
+    def _refused_by_learner(self, error: Error) -> Exception:
+        words = f"{error.code}: {error.detail}"
+        if error.code == "unknown_peer":
+            return LearnerLost(f"learner at {self.options.endpoint} no longer knows us ({words})")
+        return LearnerRefused(f"learner refused our message ({words})")
+
+    def _refuse(self, code: str, detail: str, seq: int) -> None:
+        """Answer a bad message from the learner with a typed Error, and count it."""
+        self.stats[f"errors.{code}"] += 1
+        self._send(Error(code=code, detail=detail[:MAX_STR_LEN], seq=seq))
+        self._refusal = f"{code}: {detail}"
+
+    def _farewell(self, goodbye: Goodbye) -> Farewell:
+        return Farewell(goodbye.reason, after_refusal=self._refusal)
+
+    # --- the socket ---------------------------------------------------------------------------
+
+    def _send(self, message) -> None:
         payload = encode(message)
         self.socket.send(payload)
         self._log("out", payload)
-        if not self.socket.poll(int(self.options.reply_timeout_s * 1000)):
-            raise LearnerLost(f"no answer from {self.options.endpoint} "
-                              f"in {self.options.reply_timeout_s:.0f} s")
-        answer = self.socket.recv()
-        self._log("in", answer)
-        try:
-            reply = decode(answer)
-        except ProtocolError as err:
-            raise LearnerLost(f"unreadable answer from the learner: {err}") from None
-        if isinstance(reply, Error):
-            raise LearnerLost(f"learner refused our {type(message).__name__}: "
-                              f"{reply.code}: {reply.detail}")
-        return reply
+        self._refusal = None
+
+    def _receive(self, wait_s: float) -> bytes:
+        """The learner's next frame; LearnerLost if none comes in ``wait_s`` or it disconnects."""
+        deadline = time.monotonic() + wait_s
+        while (remaining := deadline - time.monotonic()) > 0:
+            ready = dict(self._poller.poll(remaining * 1000))
+            if self.socket in ready:
+                frame = self.socket.recv()
+                self._log("in", frame)
+                return frame
+            if self._monitor in ready:
+                event = recv_monitor_message(self._monitor)
+                if event["event"] == zmq.EVENT_DISCONNECTED:
+                    raise LearnerLost(f"learner at {self.options.endpoint} closed the connection")
+        raise LearnerLost(f"no answer from {self.options.endpoint} in {wait_s:g} s")
+
+    def _rejoin(self, rejoining: Rejoining) -> None:
+        """Drop the socket (and with it any late answer), wait, and open a fresh one."""
+        self._close_socket()
+        delay = rejoining.next_delay_s()
+        if delay is None:
+            raise GaveUp(self._gave_up(rejoining))
+        time.sleep(delay)
+        self.socket, self._monitor = self._open_socket()
+
+    def _gave_up(self, rejoining: Rejoining) -> str:
+        if rejoining.budget_s <= 0:
+            return f"{rejoining.why}; not rejoining (--rejoin 0)"
+        waited = time.monotonic() - rejoining.started
+        return (f"{rejoining.why}; gave up after {waited:.1f} s and {rejoining.attempts} attempts "
+                f"to rejoin (--rejoin {rejoining.budget_s:g})")
+
+    def _open_socket(self) -> tuple[zmq.Socket, zmq.Socket]:
+        """A fresh DEALER, and a monitor that tells at once when the learner's end closes."""
+        socket = self._context.socket(zmq.DEALER)
+        socket.setsockopt(zmq.LINGER, 0)
+        socket.setsockopt(zmq.MAXMSGSIZE, TRANSPORT_LIMIT_BYTES)
+        if self.options.server_certificate or self.options.certificate:
+            secure_client(socket, self.options.server_certificate, self.options.certificate)
+        monitor = socket.get_monitor_socket(zmq.EVENT_DISCONNECTED)
+        socket.connect(self.options.endpoint)
+        self._poller.register(socket, zmq.POLLIN)
+        self._poller.register(monitor, zmq.POLLIN)
+        return socket, monitor
+
+    def _close_socket(self) -> None:
+        if self.socket.closed:
+            return
+        for sock in (self.socket, self._monitor):
+            self._poller.unregister(sock)
+        self.socket.disable_monitor()
+        self._monitor.close(linger=0)
+        self.socket.close(linger=0)
 
     def _log(self, direction: str, payload: bytes) -> None:
         if self.log is not None:
@@ -123,19 +291,24 @@ def _describe(message) -> str:
 
 
 def run_simulator(options: SimOptions) -> int:
-    """Entry point of `tether sim`: exit status 0 when the learner ended the run."""
+    """Entry point of `tether sim`. Exit status 0 when the learner ended the run; 2 when it
+    was lost past the rejoin budget, refused what we sent, or said Goodbye to our refusal."""
     try:
         client = SimClient(options)
     except CertificateError as err:
         print(f"sim {options.name}: {err}", file=sys.stderr, flush=True)
         return 2
     try:
-        reason = client.run()
-    except LearnerLost as err:
-        print(f"sim {options.name}: {err}", file=sys.stderr, flush=True)
+        farewell = client.run()
+    except (GaveUp, LearnerRefused, CertificateError) as err:
+        print(f"sim {options.name}: {err}{client.summary()}", file=sys.stderr, flush=True)
         return 2
     finally:
         client.close()
-    print(f"sim {options.name}: learner said goodbye ({reason}); protocol v{PROTOCOL_VERSION}",
-          flush=True)
+    said = f"learner said goodbye ({farewell.reason})"
+    if farewell.after_refusal is not None:
+        print(f"sim {options.name}: {said} after we refused its message "
+              f"({farewell.after_refusal}){client.summary()}", file=sys.stderr, flush=True)
+        return 2
+    print(f"sim {options.name}: {said}; protocol v{PROTOCOL_VERSION}{client.summary()}", flush=True)
     return 0

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -20,10 +21,11 @@ import zmq
 from learner.records import read_records
 from protocol.codec import decode, encode
 from protocol.log import MessageLogReader, MessageLogWriter
-from protocol.messages import PROTOCOL_VERSION, Act, Error, Goodbye, Hello, Step, Welcome
-from protocol.world import WorldSettings
+from protocol.messages import PROTOCOL_VERSION, Act, EnvStatus, Error, Goodbye, Hello, Step, Welcome
+from protocol.world import EpisodeSpec, WorldSettings
 from sim_server.vec_env import VecEnv
 from tests.conftest import ROOT, tether, wait_for_file
+from tests.fake_learner import FakeLearner
 
 SHORT = ["--set", "world.max_ticks=150", "--set", "episodes.robots=3"]
 
@@ -196,60 +198,110 @@ def test_an_episode_refused_by_its_simulator_is_handed_out_again(simulator_socke
     assert stats["refused_by_sim.bad_field"] == 1 and stats["episodes_aborted"] == 1
 
 
-def test_simulator_without_learner_exits_with_a_clear_message():
+def _free_endpoint() -> str:
     with socket.socket() as probe:  # a port nobody listens on
         probe.bind(("127.0.0.1", 0))
-        port = probe.getsockname()[1]
-    result = tether("sim", "--endpoint", f"tcp://127.0.0.1:{port}", "--reply-timeout", "1",
+        return f"tcp://127.0.0.1:{probe.getsockname()[1]}"
+
+
+def test_simulator_without_learner_exits_with_a_clear_message():
+    result = tether("sim", "--endpoint", _free_endpoint(), "--reply-timeout", "1", "--rejoin", "0",
                     check=False, timeout=30)
     assert result.returncode == 2
-    assert "no answer" in result.stderr and "Traceback" not in result.stderr
+    assert "no answer" in result.stderr and "not rejoining" in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_simulator_gives_up_rejoining_when_its_budget_is_spent():
+    endpoint = _free_endpoint()
+    started = time.monotonic()
+    result = tether("sim", "--endpoint", endpoint, "--reply-timeout", "0.5", "--rejoin", "2",
+                    check=False, timeout=30)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert time.monotonic() - started >= 2.5  # the first wait, then the whole budget
+    gave_up = re.search(r"no answer from (\S+) in 0.5 s; gave up after ([\d.]+) s and (\d+) "
+                        r"attempts to rejoin", result.stderr)
+    assert gave_up, result.stderr
+    assert gave_up[1] == endpoint and 2.0 <= float(gave_up[2]) < 3.0
+    assert int(gave_up[3]) == 3  # after 0.25 s, then 0.5 s of backoff, then what is left
 
 
 @pytest.fixture
 def fake_learner():
-    """A ROUTER the test drives by hand, and a real simulator process connected to it."""
-    context = zmq.Context.instance()
-    router = context.socket(zmq.ROUTER)
-    router.setsockopt(zmq.LINGER, 0)
-    port = router.bind_to_random_port("tcp://127.0.0.1")
-    sim = subprocess.Popen([sys.executable, "-m", "sim_server", "--endpoint",
-                            f"tcp://127.0.0.1:{port}", "--reply-timeout", "10"],
-                           cwd=ROOT, stderr=subprocess.PIPE, text=True)
-
-    def receive() -> tuple[bytes, bytes]:
-        assert router.poll(20_000), "the simulator sent nothing"
-        identity, payload = router.recv_multipart()
-        return identity, payload
-
-    yield router, sim, receive
-    router.close()
-    if sim.poll() is None:
-        sim.kill()
+    learner = FakeLearner()
+    yield learner
+    learner.close()
 
 
-def test_simulator_refuses_an_unreadable_answer(fake_learner):
-    router, sim, receive = fake_learner
-    identity, _ = receive()
-    router.send_multipart([identity, b"\x92\x01"])
-    assert sim.wait(timeout=20) == 2
-    assert "unreadable answer" in sim.stderr.read()
+def _start_episode(learner: FakeLearner, step: Step, envs: VecEnv) -> Step:
+    """Start a 2-robot episode in env 0, here and in the simulator; both Steps must agree."""
+    act = Act(seq=step.seq, actions=np.zeros((0, 2), np.float32),
+              resets=(EpisodeSpec(env=0, seed=3, robots=2),))
+    first = learner.ask(act)
+    assert encode(first) == encode(envs.apply(act))
+    return first
 
 
-def test_simulator_answers_a_bad_act_with_a_typed_error(fake_learner):
-    router, sim, receive = fake_learner
-    identity, hello = receive()
-    assert isinstance(decode(hello), Hello)
-    router.send_multipart([identity, encode(Welcome(run_id="t", world=WorldSettings()))])
-    first = decode(receive()[1])
-    wrong_rows = Act(seq=first.seq, actions=np.zeros((3, 2), np.float32))
-    router.send_multipart([identity, encode(wrong_rows)])
-    refusal = decode(receive()[1])
-    assert isinstance(refusal, Error) and refusal.code == "bad_field"
-    assert "actions" in refusal.detail and refusal.seq == first.seq
-    router.send_multipart([identity, encode(Goodbye(reason="sorry"))])
-    assert sim.wait(timeout=20) == 2
-    assert "cannot apply" in sim.stderr.read()
+def test_simulator_refuses_bad_replies_and_keeps_its_state(fake_learner):
+    envs = VecEnv(1, WorldSettings())
+    first = _start_episode(fake_learner, fake_learner.handshake(), envs)
+    wrong = [
+        (b"\x92\x01", "malformed", -1),
+        (Act(seq=first.seq - 1, actions=np.zeros((2, 2), np.float32)), "out_of_turn", first.seq - 1),
+        (Act(seq=first.seq, actions=np.zeros((3, 2), np.float32)), "bad_field", first.seq),
+        (Welcome(run_id="again", world=WorldSettings()), "out_of_turn", -1),
+    ]
+    for reply, code, seq in wrong:
+        refusal = fake_learner.ask(reply)
+        assert isinstance(refusal, Error) and (refusal.code, refusal.seq) == (code, seq), refusal
+    good = Act(seq=first.seq, actions=np.full((2, 2), 0.1, np.float32))
+    after = fake_learner.ask(good)
+    assert after.seq == first.seq + 1 and after.status[0] == EnvStatus.RUNNING
+    assert encode(after) == encode(envs.apply(good))  # bit for bit: the worlds were untouched
+    fake_learner.send(Goodbye(reason="done"))
+    status, out, err = fake_learner.finish()
+    assert status == 0, err
+    assert "learner said goodbye (done)" in out
+    assert "4 bad messages from the learner answered with errors (bad_field 1, malformed 1, " \
+           "out_of_turn 2)" in out
+
+
+def test_simulator_exits_non_zero_when_the_learner_leaves_after_a_refusal(fake_learner):
+    first = fake_learner.handshake()
+    refusal = fake_learner.ask(Act(seq=first.seq, actions=np.zeros((3, 2), np.float32)))
+    assert isinstance(refusal, Error) and refusal.code == "bad_field" and refusal.seq == first.seq
+    assert "actions" in refusal.detail
+    fake_learner.send(Goodbye(reason="learner error: bad_field"))
+    status, _, err = fake_learner.finish()
+    assert status == 2
+    assert "learner said goodbye (learner error: bad_field) after we refused its message" in err
+
+
+def test_simulator_rejoins_a_learner_that_restarted(fake_learner):
+    _start_episode(fake_learner, fake_learner.handshake(), VecEnv(1, WorldSettings()))
+    old = fake_learner.identity
+    fake_learner.restart()  # the simulator waits for an Act that will never come
+    fake_learner.handshake(WorldSettings(max_ticks=7))  # a new Hello, then seq 0, all idle
+    assert fake_learner.identity != old
+    act = Act(seq=0, actions=np.zeros((0, 2), np.float32), resets=(EpisodeSpec(0, 3, 2),))
+    first = fake_learner.ask(act)
+    assert encode(first) == encode(VecEnv(1, WorldSettings(max_ticks=7)).apply(act))
+    fake_learner.send(Goodbye(reason="done"))
+    status, out, err = fake_learner.finish()
+    assert status == 0, err
+    assert "rejoined the learner 1 times" in out
+    assert "rejoined the learner at" in err
+
+
+def test_simulator_says_hello_again_to_a_learner_that_forgot_it(fake_learner):
+    first = fake_learner.handshake()
+    old = fake_learner.identity
+    again = fake_learner.ask(Error(code="unknown_peer", detail="Step before Hello", seq=first.seq))
+    assert isinstance(again, Hello) and fake_learner.identity != old
+    fake_learner.ask(Welcome(run_id="fake", world=WorldSettings()))
+    fake_learner.send(Goodbye(reason="done"))
+    status, out, err = fake_learner.finish()
+    assert status == 0 and "rejoined the learner 1 times" in out, err
 
 
 @pytest.mark.parametrize("how", ["ctrl-c", "sigterm"])

@@ -50,6 +50,8 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--name", default="sim", help="name in the learner's records")
     sim.add_argument("--message-log", help="write every message to this file")
     sim.add_argument("--reply-timeout", type=float, default=60.0, help="seconds to wait for the learner")
+    sim.add_argument("--rejoin", type=float, default=60.0,
+                     help="seconds to keep trying to rejoin a lost learner (0: never)")
     sim.add_argument("--server-key", help="CURVE: the learner's public certificate (NAME.key)")
     sim.add_argument("--key", help="CURVE: this simulator's secret certificate (NAME.key_secret)")
     sim.set_defaults(func=_cmd_sim)
@@ -151,7 +153,8 @@ def _cmd_sim(args: argparse.Namespace) -> int:
     from sim_server.client import SimOptions, run_simulator
 
     options = SimOptions(endpoint=args.endpoint, name=args.name, envs=args.envs,
-                         reply_timeout_s=args.reply_timeout, message_log=args.message_log,
+                         reply_timeout_s=args.reply_timeout, rejoin_s=args.rejoin,
+                         message_log=args.message_log,
                          server_certificate=args.server_key, certificate=args.key)
     return run_simulator(options)
 
