@@ -14,6 +14,7 @@ from urllib.parse import urlsplit
 
 import yaml
 
+from learner.run_dir import CONFIG_FILE
 from protocol.schema import SchemaError, from_dict, to_dict
 from protocol.world import GATE_MIN_OPENING_M, GATE_OPEN_M, Scenario, WorldSettings
 
@@ -76,6 +77,9 @@ class SimulatorPlan:
     have joined, so the work is shared from the first episode."""
     envs: int = 1
     """Environments stepped together in each simulator process."""
+    restarts: int = 3
+    """`tether run` starts a simulator that fails again, up to this many times per simulator;
+    the learner re-issues the episodes it lost."""
 
 
 @dataclass(frozen=True)
@@ -85,7 +89,11 @@ class TrainingPlan:
     updates_per_env_tick: float = 1.0
     """Learning updates per environment tick; 1 is the paper, below 1 the throughput mode."""
     checkpoint_every_episodes: int = 10
-    """Weights are saved to RUN_DIR/checkpoints every this many finished episodes."""
+    """Weights and the resume point are saved to RUN_DIR/checkpoints every this many finished
+    episodes."""
+    checkpoint_replay: bool = True
+    """Journal the replay memory beside the resume point, so `--resume` continues exactly;
+    off, a resumed run starts with an empty memory."""
     device: Literal["auto", "cpu", "cuda"] = "auto"
     """Where the networks live; auto takes a GPU when torch sees one."""
     torch_threads: int = 1
@@ -145,7 +153,10 @@ class ExperimentConfig:
             raise ValueError("curve.server_certificate and curve.allowed_clients go together")
         if not self.curve.enabled:
             _check_loopback(self.endpoint)
-        _check_positive(self, ("episodes.count", "episodes.robots", "sims.processes", "sims.envs"))
+        _check_positive(self, ("episodes.count", "episodes.robots", "sims.processes", "sims.envs",
+                               "training.checkpoint_every_episodes"))
+        if self.sims.restarts < 0:
+            raise ValueError(f"sims.restarts must be >= 0, got {self.sims.restarts}")
         if self.policy in LEARNING_POLICIES:
             from learner.algorithms import default_config
 
@@ -178,6 +189,22 @@ def load_config(path: str | Path | None, overrides: dict[str, Any] | None = None
         return from_dict(ExperimentConfig, data)
     except SchemaError as err:
         raise ConfigError(f"{path or 'config'}: {err}") from None
+
+
+RESUMABLE_KEYS = ("episodes.count",)
+"""What `--resume` may change: more episodes continue a finished run; anything else would make
+the rest of the run a different experiment."""
+
+
+def resumed_config(run_dir: Path, overrides: dict[str, Any] | None = None) -> ExperimentConfig:
+    """The config a run directory was started with, plus the few changes a resume allows."""
+    if not (run_dir / CONFIG_FILE).is_file():
+        raise ConfigError(f"{run_dir}: no {CONFIG_FILE} there, so no run to resume")
+    refused = sorted(set(overrides or {}) - set(RESUMABLE_KEYS))
+    if refused:
+        raise ConfigError(f"--resume keeps the run's config; cannot change {', '.join(refused)} "
+                          f"(allowed: {', '.join(RESUMABLE_KEYS)})")
+    return load_config(run_dir / CONFIG_FILE, overrides)
 
 
 def _with_dotted(data: Any, keys: list[str], value: Any) -> Any:

@@ -8,6 +8,7 @@ its number, so an episode lost with its simulator is handed out again unchanged.
 from __future__ import annotations
 
 import heapq
+from typing import Any
 
 from learner.config import EpisodePlan
 from learner.seeds import episode_seed
@@ -61,6 +62,17 @@ class Director:
     def episode_finished(self, index: int) -> None:
         self._running.discard(index)
         self.finished += 1
+
+    def state_dict(self) -> dict[str, Any]:
+        """Where the plan stands; episodes still running count as returned (run again)."""
+        return {"handed_out": self._next, "finished": self.finished,
+                "returned": sorted([*self._returned, *self._running])}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self._next, self.finished = int(state["handed_out"]), int(state["finished"])
+        self._returned = [int(index) for index in state["returned"]]
+        heapq.heapify(self._returned)
+        self._running = set()
 
     def episode_aborted(self, index: int) -> None:
         """The episode's simulator vanished: hand the same episode out again."""

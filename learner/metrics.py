@@ -26,11 +26,13 @@ class Sink(Protocol):
 class TensorBoardSink:
     """Scalars per episode under RUN_DIR/tensorboard (``tensorboard --logdir RUN_DIR``)."""
 
-    def __init__(self, run_dir: Path) -> None:
+    def __init__(self, run_dir: Path, first_episode: int = 0) -> None:
         from torch.utils.tensorboard import SummaryWriter
 
-        self.writer = SummaryWriter(log_dir=str(run_dir / "tensorboard"))
-        self.count = 0
+        # purge_step: a resumed run drops the points written after its resume point.
+        self.writer = SummaryWriter(log_dir=str(run_dir / "tensorboard"),
+                                    purge_step=first_episode or None)
+        self.count = first_episode
 
     def write(self, record: EpisodeRecord, extra: dict[str, Any]) -> None:
         scalars = {"return": record.return_mean, "success": float(record.success),
@@ -47,10 +49,10 @@ class TensorBoardSink:
 class ProgressSink:
     """A progress bar: episodes, moving success rate, exploration and environment ticks/s."""
 
-    def __init__(self, total: int) -> None:
+    def __init__(self, total: int, done: int = 0) -> None:
         from tqdm import tqdm
 
-        self.bar = tqdm(total=total, unit="ep", dynamic_ncols=True, mininterval=1.0)
+        self.bar = tqdm(total=total, initial=done, unit="ep", dynamic_ncols=True, mininterval=1.0)
         self.recent: deque[bool] = deque(maxlen=MOVING_WINDOW)
         self.ticks = 0
         self.started = time.monotonic()

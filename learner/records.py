@@ -7,9 +7,12 @@ from __future__ import annotations
 
 import csv
 import json
+import time
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
+
+from learner.atomic import write_text_atomically
 
 
 @dataclass(frozen=True)
@@ -56,6 +59,37 @@ class RecordWriter:
     def close(self) -> None:
         self._jsonl.close()
         self._csv_file.close()
+
+
+def keep_first_records(run_dir: Path, count: int) -> None:
+    """Cut the records back to the first ``count`` episodes: what a resume point had seen.
+    (A run killed after its last resume point wrote records the resumed run writes again.)"""
+    for name, header_lines in (("episodes.jsonl", 0), ("episodes.csv", 1)):
+        path = run_dir / name
+        if not path.exists():
+            continue
+        with path.open(encoding="utf-8", newline="") as f:
+            lines = f.readlines()
+        kept = lines[: header_lines + count] if count else []
+        if len(lines) - header_lines < count:
+            raise ValueError(f"{path} holds {len(lines) - header_lines} records, the resume "
+                             f"point saw {count}: the run directory was changed")
+        write_text_atomically(path, "".join(kept))
+
+
+class EventWriter:
+    """Appends what happened to the run's simulators to ``events.jsonl``, one JSON per line:
+    joins, departures, silent simulators dropped, episodes aborted, resumes."""
+
+    def __init__(self, run_dir: Path) -> None:
+        self._file = (run_dir / "events.jsonl").open("a", encoding="utf-8")
+
+    def write(self, event: str, **details: Any) -> None:
+        self._file.write(json.dumps({"time": round(time.time(), 3), "event": event} | details) + "\n")
+        self._file.flush()
+
+    def close(self) -> None:
+        self._file.close()
 
 
 def read_records(run_dir: Path) -> list[dict[str, Any]]:

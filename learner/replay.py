@@ -86,6 +86,8 @@ class ReplayBuffer:
         self.truncated = np.zeros(capacity, dtype=bool)
         self._next = 0  # slot the next transition goes into
         self._size = 0
+        self.added = 0
+        """Transitions added since the memory was made: the position in the all-time sequence."""
 
     def __len__(self) -> int:
         return self._size
@@ -108,6 +110,7 @@ class ReplayBuffer:
             if np.shape(values) != (n, *store.shape[1:]):
                 raise ValueError(f"{name}: expected shape {(n, *store.shape[1:])}, "
                                  f"got {np.shape(values)}")
+        self.added += n
         if n > self.capacity:  # only the newest `capacity` rows survive, in the slots
             skipped = n - self.capacity  # they would have had after adding one by one
             arrays = {name: values[skipped:] for name, values in arrays.items()}
@@ -128,24 +131,23 @@ class ReplayBuffer:
         index = rng.integers(0, self._size, size=batch_size)
         return Batch(*(torch.from_numpy(getattr(self, name)[index]) for name in _FIELDS))
 
-    def state_dict(self) -> dict[str, np.ndarray | int]:
-        """The filled part in storage order plus the write position, for an exact resume."""
-        state: dict[str, np.ndarray | int] = {
-            name: getattr(self, name)[: self._size].copy() for name in _FIELDS
-        }
-        state.update(capacity=self.capacity, next=self._next, size=self._size)
-        return state
+    def newest(self, count: int) -> dict[str, np.ndarray]:
+        """Copies of the newest ``count`` transitions, oldest first (a journal chunk)."""
+        if not 0 <= count <= self._size:
+            raise ValueError(f"the memory holds {self._size} transitions, not {count}")
+        slots = (self._next - count + np.arange(count)) % self.capacity
+        return {name: getattr(self, name)[slots] for name in _FIELDS}
 
-    def load_state_dict(self, state: dict[str, np.ndarray | int]) -> None:
-        """Restore a ``state_dict`` taken from a memory of the same capacity and shapes."""
-        if int(state["capacity"]) != self.capacity:
-            raise ValueError(f"replay state has capacity {int(state['capacity'])}, this memory "
-                             f"{self.capacity}: the ring positions would not match")
-        size = int(state["size"])
+    def restore_rows(self, first: int, rows: dict[str, np.ndarray]) -> None:
+        """Put back transitions ``first`` … ``first + n - 1`` of the all-time sequence, in the
+        slots they had; call it for every saved chunk in order to rebuild the memory exactly."""
+        n = len(rows["obs"])
         for name in _FIELDS:
-            store, values = getattr(self, name), np.asarray(state[name])
-            if values.shape != (size, *store.shape[1:]) or values.dtype != store.dtype:
-                raise ValueError(f"replay state {name}: expected {store.dtype} "
-                                 f"{(size, *store.shape[1:])}, got {values.dtype} {values.shape}")
-            store[:size] = values
-        self._next, self._size = int(state["next"]), size
+            store, values = getattr(self, name), np.asarray(rows[name])
+            if values.shape != (n, *store.shape[1:]) or values.dtype != store.dtype:
+                raise ValueError(f"replay rows {name}: expected {store.dtype} "
+                                 f"{(n, *store.shape[1:])}, got {values.dtype} {values.shape}")
+            store[(first + np.arange(n)) % self.capacity] = values
+        self.added = first + n
+        self._next = self.added % self.capacity
+        self._size = min(self.added, self.capacity)

@@ -4,26 +4,32 @@ from __future__ import annotations
 
 import json
 import signal
+from collections import Counter
 from pathlib import Path
+from urllib.parse import urlsplit
 
 import torch
 
 from learner.algorithms import make_algorithm
+from learner.atomic import remove_stray_temporaries, write_text_atomically
 from learner.config import ExperimentConfig, dump_config
 from learner.controller import Controller, GreedyPolicy, PolicyController
 from learner.director import Director
 from learner.metrics import ProgressSink, Sinks, TensorBoardSink
 from learner.policies import BaselinePolicy, RandomPolicy
-from learner.records import RecordWriter, read_records, summarize
+from learner.records import EventWriter, RecordWriter, keep_first_records, read_records, summarize
 from learner.replay import ReplayBuffer
+from learner.replay_journal import ReplayJournal
+from learner.resume import RunCheckpointer, restore
 from learner.run_dir import (
     CHECKPOINT_DIR,
     CONFIG_FILE,
     ENDPOINT_FILE,
     MESSAGE_LOG_FILE,
+    REPLAY_DIR,
+    STATS_FILE,
     SUMMARY_FILE,
     prepare_run_dir,
-    write_atomically,
 )
 from learner.server import LearnerServer
 from learner.trainer import TrainingController, load_trained
@@ -31,7 +37,7 @@ from protocol.log import MessageLogWriter
 from protocol.schema import to_dict
 
 
-def make_controller(config: ExperimentConfig, run_dir: Path) -> Controller:
+def make_controller(config: ExperimentConfig) -> Controller:
     """The fixed policy, the checkpoint to evaluate, or the algorithm to train."""
     if config.checkpoint is not None:
         return PolicyController(GreedyPolicy(load_trained(config.checkpoint, config.training.device)))
@@ -49,51 +55,100 @@ def make_controller(config: ExperimentConfig, run_dir: Path) -> Controller:
         name=config.policy,
         seed=config.seed,
         updates_per_env_tick=config.training.updates_per_env_tick,
-        checkpoint_dir=run_dir / CHECKPOINT_DIR,
-        checkpoint_every_episodes=config.training.checkpoint_every_episodes,
         config_data=to_dict(config),
     )
 
 
-def learn(config: ExperimentConfig, run_dir: Path) -> dict:
-    """Serve simulators until the plan is complete; returns the run's summary."""
-    prepare_run_dir(run_dir)
-    (run_dir / CONFIG_FILE).write_text(dump_config(config))
-    message_log = None
-    if config.message_log:
-        header = {"role": "learner", "config": to_dict(config)}
-        message_log = MessageLogWriter(run_dir / MESSAGE_LOG_FILE, header)
-    controller = make_controller(config, run_dir)
-    sinks: list = [RecordWriter(run_dir, controller.record_fields)]
-    if config.progress_bar:
-        sinks.append(ProgressSink(config.episodes.count))
-    if isinstance(controller, TrainingController) and config.training.tensorboard:
-        sinks.append(TensorBoardSink(run_dir))
-    records = Sinks(sinks)
+def learn(config: ExperimentConfig, run_dir: Path, *, resume: bool = False) -> dict:
+    """Serve simulators until the plan is complete; returns the run's summary. With ``resume``
+    the run continues from its last resume point (learner.resume)."""
+    if resume:
+        remove_stray_temporaries(run_dir)
+        remove_stray_temporaries(run_dir / CHECKPOINT_DIR)
+    else:
+        prepare_run_dir(run_dir)
+    write_text_atomically(run_dir / CONFIG_FILE, dump_config(config))
+    controller = make_controller(config)
+    director = Director(config.episodes, config.seed)
+    stats: Counter[str] = Counter()
+    checkpointer, first = None, 0
+    if isinstance(controller, TrainingController):
+        journal = None
+        if config.training.checkpoint_replay:
+            journal = ReplayJournal(run_dir / REPLAY_DIR, controller.replay)
+        if resume:
+            first = restore(run_dir, trainer=controller, director=director, stats=stats,
+                            journal=journal)
+        checkpointer = RunCheckpointer(run_dir, every=config.training.checkpoint_every_episodes,
+                                       trainer=controller, director=director, stats=stats,
+                                       journal=journal)
+    if resume:
+        keep_first_records(run_dir, first)
+        stats["resumes"] += 1
+    events = EventWriter(run_dir)
+    if resume:
+        events.write("resumed", records=first)
     server = LearnerServer(
-        endpoint=config.endpoint,
+        endpoints=_endpoints(config, run_dir, resume),
         run_id=config.name,
         world=config.world,
-        director=Director(config.episodes, config.seed),
+        director=director,
         controller=controller,
-        records=records,
+        records=_sinks(config, run_dir, controller, first),
         idle_timeout_s=config.idle_timeout_s,
         expected_sims=config.sims.processes,
-        message_log=message_log,
+        message_log=_message_log(config, run_dir, stats["resumes"]),
         curve=config.curve,
+        stats=stats,
+        events=events,
+        on_episode_recorded=checkpointer.episode_recorded if checkpointer else None,
     )
-    write_atomically(run_dir / ENDPOINT_FILE, server.endpoint + "\n")
-    print(f"learner: serving {server.endpoint}, run directory {run_dir}", flush=True)
+    write_text_atomically(run_dir / ENDPOINT_FILE, server.endpoint + "\n")
+    print(f"learner: serving {server.endpoint}, run directory {run_dir}"
+          + (f", resumed after {first} episodes" if resume else ""), flush=True)
     try:
         server.serve()
     finally:
         _ignore_stop_signals()  # a second Ctrl-C or SIGTERM must not cut the records short
         server.close()
-        records.close()
-        server.write_stats(run_dir / "stats.json")
+        server.records.close()
+        server.write_stats(run_dir / STATS_FILE)
     summary = summarize(read_records(run_dir))
-    write_atomically(run_dir / SUMMARY_FILE, json.dumps(summary, indent=2) + "\n")
+    write_text_atomically(run_dir / SUMMARY_FILE, json.dumps(summary, indent=2) + "\n")
     return summary
+
+
+def _sinks(config: ExperimentConfig, run_dir: Path, controller: Controller, first: int) -> Sinks:
+    sinks: list = [RecordWriter(run_dir, controller.record_fields)]
+    if config.progress_bar:
+        sinks.append(ProgressSink(config.episodes.count, done=first))
+    if isinstance(controller, TrainingController) and config.training.tensorboard:
+        sinks.append(TensorBoardSink(run_dir, first_episode=first))
+    return Sinks(sinks)
+
+
+def _endpoints(config: ExperimentConfig, run_dir: Path, resume: bool) -> tuple[str, ...]:
+    """Where to bind. A resumed run whose config lets the system pick the port tries the port
+    it had, so that simulators still trying to reach it rejoin (see sim_server.client)."""
+    previous = run_dir / ENDPOINT_FILE
+    if resume and previous.is_file():
+        old = previous.read_text().strip()
+        previous.unlink()  # the launcher waits for a fresh one
+        if urlsplit(config.endpoint).port == 0 and old.startswith("tcp://"):
+            return (old, config.endpoint)
+    return (config.endpoint,)
+
+
+def _message_log(config: ExperimentConfig, run_dir: Path, resumes: int) -> MessageLogWriter | None:
+    """A resumed run logs to a new file beside the first (messages.resume-1.tlog, ...)."""
+    if not config.message_log:
+        return None
+    name = MESSAGE_LOG_FILE
+    if resumes:
+        stem, _, suffix = MESSAGE_LOG_FILE.partition(".")
+        name = f"{stem}.resume-{resumes}.{suffix}"
+    header = {"role": "learner", "config": to_dict(config)}
+    return MessageLogWriter(run_dir / name, header)
 
 
 def _ignore_stop_signals() -> None:

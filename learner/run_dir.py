@@ -2,29 +2,35 @@
 
 The run directory holds everything a run leaves: the resolved config, the endpoint the learner
 bound (so simulators and the launcher find it without guessing ports), the episode records,
-checkpoints, the message log, the server's stats and a summary.
+checkpoints and the resume point, the message log, the server's stats and a summary.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
+from learner.atomic import StorageError
+
 ENDPOINT_FILE = "endpoint"
 SUMMARY_FILE = "summary.json"
 MESSAGE_LOG_FILE = "messages.tlog"
 CHECKPOINT_DIR = "checkpoints"
+MODEL_CHECKPOINT_GLOB = "episode-*.pt"
+"""Model checkpoints, ``episode-00120.pt`` after 120 episodes: what select and eval read."""
+RESUME_FILE = "checkpoints/resume.pt"
+"""Everything an exact resume needs but the replay memory (learner.resume)."""
+REPLAY_DIR = "checkpoints/replay"
+"""The replay memory's journal of chunks (learner.replay_journal)."""
 CONFIG_FILE = "config.yaml"
+STATS_FILE = "stats.json"
 
 
 def prepare_run_dir(run_dir: Path) -> None:
     """Create the run directory; refuse one that already holds a run."""
-    run_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise StorageError(f"cannot create run directory {run_dir}: {err.strerror or err}") from None
     if (run_dir / CONFIG_FILE).exists():
-        raise FileExistsError(f"{run_dir} already holds a run; choose another --run-dir")
-
-
-def write_atomically(path: Path, text: str) -> None:
-    """Readers (the launcher polls for the endpoint) never see a half-written file."""
-    partial = path.with_name(path.name + ".partial")
-    partial.write_text(text)
-    partial.replace(path)
+        raise FileExistsError(f"{run_dir} already holds a run; choose another --run-dir, "
+                              f"or continue it with --resume {run_dir}")

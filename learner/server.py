@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import time
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -22,7 +23,7 @@ from learner.config import CurveSettings
 from learner.controller import Controller
 from learner.director import Director
 from learner.metrics import Sinks
-from learner.records import EpisodeRecord
+from learner.records import EpisodeRecord, EventWriter
 from protocol.codec import TRANSPORT_LIMIT_BYTES, ProtocolError, decode, encode
 from protocol.log import MessageLogWriter
 from protocol.messages import Act, EnvStatus, Error, Goodbye, Hello, Step, Welcome
@@ -60,7 +61,7 @@ class LearnerServer:
     def __init__(
         self,
         *,
-        endpoint: str,
+        endpoints: tuple[str, ...],
         run_id: str,
         world: WorldSettings,
         director: Director,
@@ -70,6 +71,9 @@ class LearnerServer:
         expected_sims: int = 1,
         message_log: MessageLogWriter | None = None,
         curve: CurveSettings | None = None,
+        stats: Counter[str] | None = None,
+        events: EventWriter | None = None,
+        on_episode_recorded: Callable[[], None] | None = None,
     ) -> None:
         self.run_id = run_id
         self.world = world
@@ -81,7 +85,9 @@ class LearnerServer:
         self._joined: set[str] = set()
         self.message_log = message_log
         self.sessions: dict[bytes, SimSession] = {}
-        self.stats: Counter[str] = Counter()
+        self.stats: Counter[str] = Counter() if stats is None else stats
+        self.events = events
+        self.on_episode_recorded = on_episode_recorded
         self._context = zmq.Context.instance()
         self.socket = self._context.socket(zmq.ROUTER)
         self.socket.setsockopt(zmq.LINGER, 0)
@@ -94,8 +100,7 @@ class LearnerServer:
                 self.socket, curve.server_certificate, curve.allowed_clients)
             self._monitor = self.socket.get_monitor_socket(
                 zmq.EVENT_HANDSHAKE_FAILED_AUTH | zmq.EVENT_HANDSHAKE_FAILED_PROTOCOL)
-        self.socket.bind(endpoint)
-        self.endpoint = self.socket.getsockopt_string(zmq.LAST_ENDPOINT)
+        self.endpoint = _bind_first(self.socket, endpoints)
 
     def serve(self) -> None:
         """Answer simulators until every episode has finished and every simulator has left."""
@@ -120,6 +125,8 @@ class LearnerServer:
             self._authenticator.stop()
         if self.message_log is not None:
             self.message_log.close()
+        if self.events is not None:
+            self.events.close()
 
     def write_stats(self, path: Path) -> None:
         path.write_text(json.dumps(dict(sorted(self.stats.items())), indent=2) + "\n")
@@ -130,8 +137,10 @@ class LearnerServer:
         frames = self.socket.recv_multipart(copy=True)
         self.stats["messages_in"] += 1
         if len(frames) != 2:
-            # A DEALER sends exactly [identity, payload]; anything else has no one to answer.
+            # A DEALER sends one frame; the ROUTER puts the sender's identity before what it sent.
             self.stats["errors.malformed"] += 1
+            self._send(frames[0], Error(code="malformed",
+                                        detail=f"message: {len(frames) - 1} frames, expected one"))
             return
         identity, payload = frames
         self._log("in", identity, payload)
@@ -164,7 +173,11 @@ class LearnerServer:
         if isinstance(message, Hello):
             if session is not None:
                 self._abort_session(identity, "said Hello again")
+            for other, known in list(self.sessions.items()):
+                if known.name == message.sim_name:  # a restarted process: its old self is gone
+                    self._abort_session(other, "replaced by a new process of the same name")
             self._joined.add(message.sim_name)
+            self._event("joined", sim=message.sim_name, pid=message.pid, envs=message.n_envs)
             self.sessions[identity] = SimSession(
                 name=message.sim_name,
                 n_envs=message.n_envs,
@@ -201,9 +214,11 @@ class LearnerServer:
             )
         self._check_layout(session, step)
         session.next_seq = step.seq + 1
-        self._account(session, step)
+        # Act first: the controller stores the transitions that end in this Step, so that an
+        # episode's last transition is in memory before its end may trigger a checkpoint.
         acting = np.repeat(ACTING[step.status], step.robots)
         actions = self.controller.actions(session.name, step, acting)
+        self._account(session, step)
         if len(self._joined) < self.expected_sims:
             # Hold the episodes until every expected simulator is in, so they share the work.
             return Act(seq=step.seq, actions=actions)
@@ -213,6 +228,7 @@ class LearnerServer:
             # over the episodes of one that fails.
             del self.sessions[identity]
             self.controller.forget(session.name)
+            self._event("left", sim=session.name, why="run complete")
             return Goodbye(reason="run complete")
         return Act(seq=step.seq, actions=actions, resets=tuple(resets))
 
@@ -265,6 +281,8 @@ class LearnerServer:
         self.director.episode_finished(episode.index)
         session.episodes[env] = None
         self.stats["episodes_finished"] += 1
+        if self.on_episode_recorded is not None:
+            self.on_episode_recorded()
 
     def _resets(self, session: SimSession) -> list[EpisodeSpec]:
         """Start the director's next episodes in this simulator's free environments."""
@@ -290,16 +308,35 @@ class LearnerServer:
 
     def _abort_session(self, identity: bytes, why: str) -> None:
         session = self.sessions.pop(identity)
-        for episode in session.episodes:
+        for env, episode in enumerate(session.episodes):
             if episode is not None:
                 self.director.episode_aborted(episode.index)
                 self.stats["episodes_aborted"] += 1
-        self.controller.forget(session.name)
+                self._event("episode_aborted", sim=session.name, env=env, episode=episode.index,
+                            seed=episode.spec.seed, why=why)
+        self.controller.forget(session.name)  # its half-written transitions are never stored
         self.stats["sessions_ended"] += 1
+        self._event("left", sim=session.name, why=why)
         print(f"learner: simulator {session.name} {why}", flush=True)
+
+    def _event(self, event: str, **details) -> None:
+        if self.events is not None:
+            self.events.write(event, **details)
 
     def _drop_silent_sessions(self) -> None:
         deadline = time.monotonic() - self.idle_timeout_s
         for identity in [i for i, s in self.sessions.items() if s.last_seen < deadline]:
             self._abort_session(identity, f"silent for {self.idle_timeout_s:.0f} s, dropped")
 
+
+def _bind_first(socket: zmq.Socket, endpoints: tuple[str, ...]) -> str:
+    """Bind the first endpoint that is free (a resumed run tries its old port first); returns
+    the endpoint bound, with the port the system picked for port 0."""
+    for endpoint in endpoints[:-1]:
+        try:
+            socket.bind(endpoint)
+        except zmq.ZMQError:
+            continue
+        return socket.getsockopt_string(zmq.LAST_ENDPOINT)
+    socket.bind(endpoints[-1])
+    return socket.getsockopt_string(zmq.LAST_ENDPOINT)

@@ -66,8 +66,6 @@ class TrainingController:
         name: str,
         seed: int,
         updates_per_env_tick: float,
-        checkpoint_dir: Path,
-        checkpoint_every_episodes: int,
         config_data: dict[str, Any],
     ) -> None:
         self.algorithm = algorithm
@@ -75,8 +73,6 @@ class TrainingController:
         self.name = name
         self.rng = np.random.default_rng(np.random.SeedSequence([seed, 1]))
         self.updates_per_env_tick = updates_per_env_tick
-        self.checkpoint_dir = checkpoint_dir
-        self.checkpoint_every_episodes = checkpoint_every_episodes
         self.config_data = config_data
         self.episodes = 0
         self.env_ticks = 0
@@ -110,8 +106,6 @@ class TrainingController:
 
     def episode_finished(self, record: EpisodeRecord) -> dict[str, Any]:
         self.episodes += 1
-        if self.episodes % self.checkpoint_every_episodes == 0:
-            self.save(self.checkpoint_dir / f"episode-{self.episodes:05d}.pt")
         return {
             "loss": self._losses.take(),
             "exploration": self.algorithm.exploration(),
@@ -123,6 +117,7 @@ class TrainingController:
         self._pending.pop(sim, None)  # a half-written transition is never stored
 
     def save(self, path: Path) -> None:
+        """The model checkpoint `tether select` and `tether eval --checkpoint` read."""
         path.parent.mkdir(parents=True, exist_ok=True)
         save_checkpoint(path, {
             "algorithm_name": self.name,
@@ -131,6 +126,25 @@ class TrainingController:
             "episodes": self.episodes,
             "env_ticks": self.env_ticks,
         })
+
+    def state_dict(self) -> dict[str, Any]:
+        """All the trainer holds but the replay memory (journalled apart): an exact resume,
+        taken between ticks, when no transition is half-written for a lockstep simulator."""
+        return {
+            "algorithm": self.algorithm.state_dict(),
+            "rng": self.rng.bit_generator.state,
+            "episodes": self.episodes,
+            "env_ticks": self.env_ticks,
+            "update_credit": self._update_credit,
+            "losses": [self._losses.total, self._losses.count],
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.algorithm.load_state_dict(state["algorithm"])
+        self.rng.bit_generator.state = state["rng"]
+        self.episodes, self.env_ticks = int(state["episodes"]), int(state["env_ticks"])
+        self._update_credit = float(state["update_credit"])
+        self._losses.total, self._losses.count = float(state["losses"][0]), int(state["losses"][1])
 
     def _store(self, pending: Pending | None, step: Step, starts: np.ndarray) -> None:
         """Store the transitions that end in ``step``: envs that continued from ``pending``."""

@@ -1,18 +1,15 @@
-"""Checkpoints: exact round trips, atomic writes, clear errors, replay files."""
+"""Checkpoints: exact round trips, atomic writes, clear errors."""
+
+import errno
 
 import numpy as np
 import pytest
 import torch
 
-from learner import checkpoint
+from learner import atomic
 from learner.algorithms import ALGORITHMS, make_algorithm
-from learner.checkpoint import (
-    CheckpointError,
-    load_checkpoint,
-    load_replay,
-    save_checkpoint,
-    save_replay,
-)
+from learner.atomic import StorageError
+from learner.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from learner.replay import ReplayBuffer
 from protocol.schema import to_dict
 
@@ -66,12 +63,11 @@ def test_a_failed_write_leaves_the_previous_checkpoint_whole(tmp_path, monkeypat
     path = tmp_path / "model.pt"
     save_checkpoint(path, {"weights": torch.arange(4.0), "episode": 1})
 
-    def disk_full(payload, f):
-        f.write(b"half a checkpoint")
-        raise OSError(28, "No space left on device")
+    def disk_full(fd):
+        raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(torch, "save", disk_full)
-    with pytest.raises(OSError, match="No space"):
+    monkeypatch.setattr(atomic.os, "fsync", disk_full)
+    with pytest.raises(StorageError, match=r"cannot write .*model.pt: No space left on device"):
         save_checkpoint(path, {"weights": torch.zeros(4), "episode": 2})
     monkeypatch.undo()
     payload = load_checkpoint(path)
@@ -103,24 +99,3 @@ def test_payloads_that_need_pickled_code_are_refused(tmp_path):
     torch.save({"thing": NotPlainData()}, path)
     with pytest.raises(CheckpointError, match="object.pt"):
         load_checkpoint(path)
-
-
-def test_replay_memory_round_trip_and_atomic_write(tmp_path, monkeypatch):
-    _, replay = trained("td3", seed=1)
-    path = tmp_path / "replay.npz"
-    save_replay(path, replay)
-    restored = ReplayBuffer(256, (2,), np.float32)
-    load_replay(path, restored)
-    a, b = (m.sample(32, np.random.default_rng(0)) for m in (replay, restored))
-    assert all(torch.equal(x, y) for x, y in zip(a, b, strict=True))
-
-    monkeypatch.setattr(checkpoint.np, "savez", lambda f, **arrays: 1 / 0)
-    with pytest.raises(ZeroDivisionError):
-        save_replay(path, replay)
-    monkeypatch.undo()
-    load_replay(path, ReplayBuffer(256, (2,), np.float32))  # the earlier file is intact
-    with pytest.raises(CheckpointError, match="does not fit"):
-        load_replay(path, ReplayBuffer(100, (2,), np.float32))
-    (tmp_path / "bad.npz").write_bytes(b"nope")
-    with pytest.raises(CheckpointError, match="bad.npz"):
-        load_replay(tmp_path / "bad.npz", restored)

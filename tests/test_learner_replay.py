@@ -1,4 +1,4 @@
-"""The replay memory: ring-buffer order, vectorised insertion, sampling, checkpoint state."""
+"""The replay memory: ring-buffer order, vectorised insertion, sampling, restoring rows."""
 
 from collections import deque
 
@@ -91,17 +91,19 @@ def test_bootstrap_mask_stops_at_terminal_and_optionally_at_timeouts():
     assert batch.bootstraps(True).tolist() == [1.0, 0.0, 0.0, 0.0]
 
 
-def test_state_dict_holds_the_filled_part_and_resumes_exactly():
+@pytest.mark.parametrize("chunks", [[(0, 11)], [(0, 4), (4, 9), (9, 11)], [(3, 11)]])
+def test_restored_rows_land_in_their_slots_and_sampling_continues_exactly(chunks):
     replay = ReplayBuffer(8, (), np.int64)
     replay.add_batch(*transitions(0, 11))
-    state = replay.state_dict()
-    assert state["obs"].shape == (8, 31) and state["size"] == 8
-    partial = ReplayBuffer(8, (), np.int64)
-    partial.add_batch(*transitions(0, 3))
-    assert partial.state_dict()["obs"].shape == (3, 31)
+    assert replay.added == 11
+    newest = replay.newest(3)
+    assert newest["rewards"].tolist() == [8, 9, 10]  # oldest first
 
     restored = ReplayBuffer(8, (), np.int64)
-    restored.load_state_dict(state)
+    for first, end in chunks:  # rows 0-2 are overwritten: chunk (3, 11) alone is enough
+        fields = dict(zip(Batch._fields, transitions(first, end - first), strict=True))
+        restored.restore_rows(first, fields)
+    assert restored.added == 11 and len(restored) == 8
     a, b = replay.sample(16, np.random.default_rng(1)), restored.sample(16, np.random.default_rng(1))
     assert all(torch.equal(x, y) for x, y in zip(a, b, strict=True))
     for memory in (replay, restored):  # and the next write goes to the same slot
@@ -116,7 +118,10 @@ def test_errors_name_the_problem():
     obs, actions, rewards, next_obs, terminated, truncated = transitions(0, 3)
     with pytest.raises(ValueError, match="rewards"):
         replay.add_batch(obs, actions, rewards[:2], next_obs, terminated, truncated)
-    with pytest.raises(ValueError, match="capacity"):
-        ReplayBuffer(5, (), np.int64).load_state_dict(replay.state_dict())
+    replay.add_batch(obs, actions, rewards, next_obs, terminated, truncated)
+    with pytest.raises(ValueError, match="holds 3"):
+        replay.newest(4)
+    with pytest.raises(ValueError, match="rewards"):
+        replay.restore_rows(0, {**replay.newest(3), "rewards": np.zeros(3, np.float64)})
     with pytest.raises(ValueError):
         ReplayBuffer(0, (), np.int64)

@@ -45,7 +45,6 @@ def make_controller(tmp_path, name="dqn", updates=1.0, **overrides):
     replay = ReplayBuffer(100, space.action_shape, space.action_dtype)
     controller = TrainingController(
         algorithm, replay, name=name, seed=0, updates_per_env_tick=updates,
-        checkpoint_dir=tmp_path, checkpoint_every_episodes=1,
         config_data={"algorithm": settings, "seed": 0},
     )
     return controller, replay

@@ -22,7 +22,7 @@ def test_train_checkpoint_select_and_evaluate(tmp_path, algorithm):
     records = read_records(run_dir)
     assert len(records) == 3
     assert records[-1]["learn_steps"] > 0 and records[-1]["loss"] is not None
-    checkpoints = sorted((run_dir / "checkpoints").glob("*.pt"))
+    checkpoints = sorted((run_dir / "checkpoints").glob("episode-*.pt"))
     assert [c.name for c in checkpoints] == [f"episode-0000{i}.pt" for i in (1, 2, 3)]
     assert load_trained(checkpoints[-1], "cpu").learn_steps == records[-1]["learn_steps"]
     assert (run_dir / "tensorboard").is_dir()

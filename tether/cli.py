@@ -12,7 +12,8 @@ from typing import Any
 
 import yaml
 
-from learner.config import ConfigError, ExperimentConfig, load_config
+from learner.atomic import StorageError
+from learner.config import ConfigError, ExperimentConfig, load_config, resumed_config
 from tether.launch import LaunchError
 
 
@@ -25,7 +26,7 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         return args.func(args) or 0
-    except (ConfigError, FileExistsError, FileNotFoundError) as err:
+    except (ConfigError, StorageError, FileExistsError, FileNotFoundError) as err:
         print(f"tether: {err}", file=sys.stderr)
         return 2
     except LaunchError as err:
@@ -117,6 +118,9 @@ def _config_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="override a config key, e.g. --set episodes.count=5 (repeatable)")
     parser.add_argument("--run-dir", type=Path, help="run directory (default: runs/NAME-TIME)")
+    parser.add_argument("--resume", type=Path, metavar="RUN_DIR",
+                        help="continue this run from its last resume point, with its own config "
+                             "(--set episodes.count=N may extend it)")
 
 
 def _overrides(pairs: list[str]) -> dict[str, Any]:
@@ -130,6 +134,11 @@ def _overrides(pairs: list[str]) -> dict[str, Any]:
 
 
 def _load(args: argparse.Namespace) -> tuple[ExperimentConfig, Path]:
+    if args.resume:
+        if args.config or args.run_dir:
+            raise ConfigError("--resume takes the run's own config and directory; "
+                              "drop --config and --run-dir")
+        return resumed_config(args.resume, _overrides(args.set)), args.resume
     config = load_config(args.config, _overrides(args.set))
     run_dir = args.run_dir or Path(config.runs_dir) / f"{config.name}-{time.strftime('%Y%m%d-%H%M%S')}"
     return config, run_dir
@@ -141,9 +150,13 @@ def _cmd_learn(args: argparse.Namespace) -> int:
 
     config, run_dir = _load(args)
     try:
-        summary = learn(config, run_dir)
+        summary = learn(config, run_dir, resume=bool(args.resume))
     except CheckpointError as err:
         print(f"tether learn: {err}", file=sys.stderr)
+        return 2
+    except StorageError as err:
+        print(f"tether learn: {err}\n  the last resume point is intact: make room, then continue "
+              f"with `tether learn --resume {run_dir}`", file=sys.stderr)
         return 2
     print(f"learner: done, {json.dumps(summary)}", flush=True)
     return 0
@@ -171,7 +184,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from tether.launch import run_experiment
 
     config, run_dir = _load(args)
-    run_experiment(args.config, _overrides(args.set), run_dir)
+    run_experiment(args.config, _overrides(args.set), run_dir, resume=bool(args.resume))
     print(f"tether run: finished, results in {run_dir}", file=sys.stderr)
     return 0
 

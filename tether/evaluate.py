@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from learner.config import load_config
-from learner.run_dir import CHECKPOINT_DIR, SUMMARY_FILE
+from learner.run_dir import CHECKPOINT_DIR, MODEL_CHECKPOINT_GLOB, SUMMARY_FILE
 from protocol.schema import to_dict
 from tether.launch import run_experiment
 
@@ -43,7 +43,8 @@ def select_best(run_dir: Path, episodes: int, every: int = 1,
                 last: int | None = None) -> dict[str, Any]:
     """Evaluate the run's checkpoints (every ``every``-th counted from the newest, at most
     ``last`` of them) on validation seeds; copy the best to RUN_DIR/best.pt."""
-    checkpoints = sorted((run_dir / CHECKPOINT_DIR).glob("*.pt"))[::-1][::every][:last][::-1]
+    models = sorted((run_dir / CHECKPOINT_DIR).glob(MODEL_CHECKPOINT_GLOB))
+    checkpoints = models[::-1][::every][:last][::-1]
     if not checkpoints:
         raise FileNotFoundError(f"{run_dir / CHECKPOINT_DIR} holds no checkpoints")
     trained = load_config(run_dir / "config.yaml")

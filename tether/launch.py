@@ -2,7 +2,9 @@
 
 The launcher starts the learner, waits for the endpoint it bound (written to the run directory
 once the socket is bound, so there is no sleeping and no port guessing), starts the simulators,
-and then watches: any child failing, or Ctrl-C, stops them all and the launcher exits non-zero.
+and then watches. A simulator that fails is started again (``sims.restarts`` times each; the
+learner re-issues the episodes it lost); the learner failing, a simulator out of restarts, or
+Ctrl-C stops them all and the launcher exits non-zero.
 """
 
 from __future__ import annotations
@@ -13,10 +15,11 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from learner.config import load_config
+from learner.config import SimulatorPlan, load_config, resumed_config
 from learner.run_dir import ENDPOINT_FILE
 
 ENDPOINT_WAIT_S = 60.0
@@ -29,26 +32,38 @@ class LaunchError(RuntimeError):
     """A child process failed; the message says which and how."""
 
 
-def run_experiment(config_path: str | None, overrides: dict[str, Any], run_dir: Path) -> None:
-    """Launch the run that ``config_path`` + ``overrides`` describe, into ``run_dir``."""
-    config = load_config(config_path, overrides)  # refuse a bad config before starting anything
-    learner_args = [*(["--config", config_path] if config_path else []), "--run-dir", str(run_dir)]
+def run_experiment(
+    config_path: str | None, overrides: dict[str, Any], run_dir: Path, *, resume: bool = False
+) -> None:
+    """Launch the run that ``config_path`` + ``overrides`` describe into ``run_dir``, or with
+    ``resume`` continue the run there (its own config; overrides as `--resume` allows)."""
+    # Refuse a bad config before starting anything.
+    config = resumed_config(run_dir, overrides) if resume else load_config(config_path, overrides)
+    if resume:
+        learner_args = ["--resume", str(run_dir)]
+    else:
+        learner_args = [*(["--config", config_path] if config_path else []), "--run-dir", str(run_dir)]
     for key, value in overrides.items():
         learner_args += ["--set", f"{key}={json.dumps(value)}"]
-    launch(learner_args, run_dir, config.sims.processes, config.sims.envs)
+    launch(learner_args, run_dir, config.sims)
 
 
-def launch(learner_args: list[str], run_dir: Path, processes: int, envs: int) -> None:
-    """Run one learner (``python -m learner`` + args) and ``processes`` simulators to the end."""
+def launch(learner_args: list[str], run_dir: Path, sims: SimulatorPlan) -> None:
+    """Run one learner (``python -m learner`` + args) and its simulators to the end."""
     children: dict[str, subprocess.Popen] = {}
     try:
+        endpoint_file = run_dir / ENDPOINT_FILE
+        stale = _identity(endpoint_file)  # a resumed run's old file, until the learner replaces it
         children["learner"] = _start([sys.executable, "-m", "learner", *learner_args])
-        endpoint = _wait_for_endpoint(run_dir / ENDPOINT_FILE, children["learner"])
-        for k in range(processes):
-            name = f"sim-{k}"
-            children[name] = _start([sys.executable, "-m", "sim_server", "--endpoint", endpoint,
-                                     "--envs", str(envs), "--name", name])
-        _supervise(children)
+        endpoint = _wait_for_endpoint(endpoint_file, children["learner"], stale)
+
+        def start_sim(name: str) -> subprocess.Popen:
+            return _start([sys.executable, "-m", "sim_server", "--endpoint", endpoint,
+                           "--envs", str(sims.envs), "--name", name])
+
+        for k in range(sims.processes):
+            children[f"sim-{k}"] = start_sim(f"sim-{k}")
+        _supervise(children, start_sim, sims.restarts)
     except KeyboardInterrupt:
         # Ctrl-C reached the children too (one process group): let them unwind first.
         _stop(children.values(), grace_s=STOP_WAIT_S)
@@ -62,10 +77,19 @@ def _start(argv: list[str]) -> subprocess.Popen:
     return subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=sys.stderr)
 
 
-def _wait_for_endpoint(path: Path, learner: subprocess.Popen) -> str:
+def _identity(path: Path) -> tuple[int, int] | None:
+    try:
+        status = path.stat()
+    except FileNotFoundError:
+        return None
+    return status.st_ino, status.st_mtime_ns
+
+
+def _wait_for_endpoint(path: Path, learner: subprocess.Popen, stale: tuple[int, int] | None) -> str:
     deadline = time.monotonic() + ENDPOINT_WAIT_S
     while time.monotonic() < deadline:
-        if path.exists():
+        found = _identity(path)
+        if found is not None and found != stale:
             return path.read_text().strip()
         if learner.poll() is not None:
             raise LaunchError(f"learner exited with status {learner.returncode} before binding")
@@ -73,13 +97,23 @@ def _wait_for_endpoint(path: Path, learner: subprocess.Popen) -> str:
     raise LaunchError(f"learner did not bind within {ENDPOINT_WAIT_S:.0f} s")
 
 
-def _supervise(children: dict[str, subprocess.Popen]) -> None:
+def _supervise(
+    children: dict[str, subprocess.Popen],
+    start_sim: Callable[[str], subprocess.Popen],
+    restarts: int,
+) -> None:
     learner = children["learner"]
+    restarts_left = {name: restarts for name in children if name != "learner"}
     while learner.poll() is None:
-        for name, child in children.items():
-            status = child.poll()
-            if status not in (None, 0):
-                raise LaunchError(f"{name} exited with status {status}")
+        for name, status in [(name, child.poll()) for name, child in children.items()]:
+            if status in (None, 0) or name == "learner":
+                continue
+            if restarts_left[name] == 0:
+                raise LaunchError(f"{name} exited with status {status}, and has no restarts left")
+            restarts_left[name] -= 1
+            print(f"tether run: {name} exited with status {status}; starting it again "
+                  f"({restarts_left[name]} restarts left)", file=sys.stderr, flush=True)
+            children[name] = start_sim(name)
         time.sleep(POLL_S)
     if learner.returncode != 0:
         raise LaunchError(f"learner exited with status {learner.returncode}")

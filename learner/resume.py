@@ -1,0 +1,107 @@
+"""Exact resume: what a training run saves so that it can continue as if it had never stopped.
+
+Every ``training.checkpoint_every_episodes`` finished episodes the learner writes, in order:
+
+1. the model checkpoint ``checkpoints/episode-NNNNN.pt`` (small; what select and eval read);
+2. a chunk of the replay memory's new transitions (learner.replay_journal), unless
+   ``training.checkpoint_replay`` is off;
+3. the resume point ``checkpoints/resume.pt``: the trainer (weights, optimisers, targets, rng
+   states, learning steps and hence ε, counters), the director's position (the seed schedule
+   and the gate curriculum are pure functions of it), the records written, the server's
+   counters and the replay chunks to read back.
+
+Each file is written atomically and the resume point last, so a kill at any moment leaves the
+previous resume point and every file it names. The point is taken right after an episode's
+record is written and before the next episodes are handed out: with one simulator of one
+environment (lockstep) nothing is in flight then, and the resumed run is the same run, bit for
+bit. With more environments, the episodes that were running are run again from their start.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from pathlib import Path
+
+from learner.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from learner.director import Director
+from learner.replay_journal import ReplayJournal
+from learner.run_dir import CHECKPOINT_DIR, RESUME_FILE
+from learner.trainer import TrainingController
+
+RESUME_FORMAT = 1
+
+
+class RunCheckpointer:
+    """Writes the model checkpoint and the resume point every ``every`` finished episodes."""
+
+    def __init__(
+        self,
+        run_dir: Path,
+        *,
+        every: int,
+        trainer: TrainingController,
+        director: Director,
+        stats: Counter[str],
+        journal: ReplayJournal | None,
+    ) -> None:
+        self.run_dir = run_dir
+        self.every = every
+        self.trainer = trainer
+        self.director = director
+        self.stats = stats
+        self.journal = journal
+
+    def episode_recorded(self) -> None:
+        """Called by the server once a finished episode's record is written."""
+        if self.director.finished % self.every == 0:
+            self.save()
+
+    def save(self) -> None:
+        finished = self.director.finished
+        self.trainer.save(self.run_dir / CHECKPOINT_DIR / f"episode-{finished:05d}.pt")
+        replay = None
+        if self.journal is not None:
+            replay = {"chunks": self.journal.append(), "added": self.journal.replay.added}
+        save_checkpoint(self.run_dir / RESUME_FILE, {
+            "format": RESUME_FORMAT,
+            "records": finished,
+            "trainer": self.trainer.state_dict(),
+            "director": self.director.state_dict(),
+            "stats": dict(self.stats),
+            "replay": replay,
+        })
+        if self.journal is not None:
+            self.journal.prune()
+
+
+def restore(
+    run_dir: Path,
+    *,
+    trainer: TrainingController,
+    director: Director,
+    stats: Counter[str],
+    journal: ReplayJournal | None,
+) -> int:
+    """Load the run's resume point into these objects; returns how many records it had seen.
+
+    No resume point yet (killed before the first one) restores nothing and returns 0: the run
+    then starts again from its first episode, which is the same run."""
+    path = run_dir / RESUME_FILE
+    if not path.exists():
+        return 0
+    point = load_checkpoint(path)
+    if point.get("format") != RESUME_FORMAT:
+        raise CheckpointError(f"{path}: resume point format {point.get('format')!r}, "
+                              f"this tether reads {RESUME_FORMAT}")
+    try:
+        trainer.load_state_dict(point["trainer"])
+        director.load_state_dict(point["director"])
+        stats.update(point["stats"])
+        if journal is not None and point["replay"] is not None:
+            journal.restore(point["replay"]["chunks"], int(point["replay"]["added"]))
+        return int(point["records"])
+    except (KeyError, TypeError, ValueError, RuntimeError) as err:
+        if isinstance(err, CheckpointError):
+            raise
+        raise CheckpointError(f"{path}: does not fit this run's config "
+                              f"({type(err).__name__}: {err})") from None

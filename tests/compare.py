@@ -1,0 +1,27 @@
+"""Exact comparison of checkpoint payloads: nested dicts, lists, tensors, arrays and scalars."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+
+
+def assert_identical(a: Any, b: Any, where: str = "") -> None:
+    """Fail with the first key path at which ``a`` and ``b`` differ, bit for bit."""
+    assert type(a) is type(b), f"{where or 'value'}: {type(a).__name__} vs {type(b).__name__}"
+    if isinstance(a, dict):
+        assert a.keys() == b.keys(), f"{where}: keys {sorted(a.keys() ^ b.keys(), key=str)} differ"
+        for key in a:
+            assert_identical(a[key], b[key], f"{where}.{key}")
+    elif isinstance(a, list | tuple):
+        assert len(a) == len(b), f"{where}: length {len(a)} vs {len(b)}"
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            assert_identical(x, y, f"{where}[{i}]")
+    elif isinstance(a, torch.Tensor | np.ndarray):
+        same = torch.equal(a, b) if isinstance(a, torch.Tensor) else np.array_equal(a, b)
+        assert a.dtype == b.dtype and a.shape == b.shape and same, (
+            f"{where}: {a.dtype} {tuple(a.shape)} vs {b.dtype} {tuple(b.shape)}, or values differ")
+    else:
+        assert a == b, f"{where}: {a!r} vs {b!r}"

@@ -1,0 +1,170 @@
+"""Exact resume, the replay journal, and checkpoints that survive kills and full disks."""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import torch
+
+from learner.checkpoint import CheckpointError, load_checkpoint
+from learner.config import EpisodePlan
+from learner.director import Director
+from learner.records import read_records
+from learner.replay import Batch, ReplayBuffer
+from learner.replay_journal import ReplayJournal
+from tests.compare import assert_identical
+from tests.conftest import ROOT, tether
+
+TINY = ["--set", "world.max_ticks=60", "--set", "episodes.robots=2", "--set", "episodes.count=4",
+        "--set", "training.checkpoint_every_episodes=2", "--set", "progress_bar=false"]
+
+
+def rows(first: int, n: int) -> dict[str, np.ndarray]:
+    ids = np.arange(first, first + n)
+    obs = np.repeat(ids[:, None], 31, axis=1).astype(np.float32)
+    return dict(zip(Batch._fields, (obs, ids % 9, ids.astype(np.float32), obs + 0.5, ids % 2 == 0,
+                                    ids % 3 == 0), strict=True))
+
+
+def test_the_journal_keeps_what_a_resume_needs_and_rebuilds_the_memory_exactly(tmp_path):
+    replay = ReplayBuffer(10, (), np.int64)
+    journal = ReplayJournal(tmp_path, replay)
+    saved = []
+    for first, n in [(0, 4), (4, 4), (8, 7), (15, 3)]:
+        replay.add_batch(*rows(first, n).values())
+        saved = journal.append()
+        journal.prune()
+    # 18 transitions in a memory of 10: the chunks holding only transitions 0-7 are gone.
+    assert saved == ["rows-000000000008-000000000015.npz", "rows-000000000015-000000000018.npz"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == saved
+    (tmp_path / "rows-000000000018-000000000020.npz").write_bytes(b"a chunk no resume point names")
+
+    restored = ReplayBuffer(10, (), np.int64)
+    ReplayJournal(tmp_path, restored).restore(saved, added=18)
+    for name in Batch._fields:
+        np.testing.assert_array_equal(getattr(restored, name), getattr(replay, name))
+    a, b = (m.sample(32, np.random.default_rng(3)) for m in (replay, restored))
+    assert all(torch.equal(x, y) for x, y in zip(a, b, strict=True))
+    with pytest.raises(CheckpointError, match="end at transition 18, the resume point at 19"):
+        ReplayJournal(tmp_path, ReplayBuffer(10, (), np.int64)).restore(saved, added=19)
+    with pytest.raises(CheckpointError, match="unreadable"):
+        ReplayJournal(tmp_path, ReplayBuffer(10, (), np.int64)).restore(
+            ["rows-000000000018-000000000020.npz"], added=20)
+
+
+def test_the_director_resumes_its_plan_and_reruns_what_was_in_flight():
+    director = Director(EpisodePlan(count=5), run_seed=7)
+    handed = [director.next_episode(env)[0] for env in range(3)]
+    director.episode_finished(handed[1])
+    again = Director(EpisodePlan(count=5), run_seed=7)
+    again.load_state_dict(director.state_dict())
+    assert again.finished == 1
+    assert [again.next_episode(0)[0] for _ in range(4)] == [0, 2, 3, 4]
+    assert again.next_episode(0) is None
+
+
+def kill_after_first_resume_point(run_dir, *args) -> int:
+    """Start `tether run`, SIGKILL its whole process group once the first resume point is
+    written (the learner is then into the next episode); returns the records written."""
+    launcher = subprocess.Popen([sys.executable, "-m", "tether", "run", "--run-dir", str(run_dir),
+                                 *args], cwd=ROOT, start_new_session=True,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    point = run_dir / "checkpoints" / "resume.pt"
+    deadline = time.monotonic() + 120
+    while not point.exists() and launcher.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.005)
+    os.killpg(launcher.pid, signal.SIGKILL)
+    launcher.wait()
+    return len(read_records(run_dir))
+
+
+@pytest.mark.parametrize("algorithm", ["ddqn", "td3"])
+def test_k_episodes_then_sigkill_then_resume_equals_2k_episodes_bit_for_bit(tmp_path, algorithm):
+    config = ["--config", f"configs/{algorithm}.yaml", *TINY]
+    straight, resumed = tmp_path / "straight", tmp_path / "resumed"
+    tether("run", "--run-dir", str(straight), *config)
+    assert kill_after_first_resume_point(resumed, *config) < 4, "killed too late to test a resume"
+    tether("run", "--resume", str(resumed))
+
+    for name in ("episode-00002.pt", "episode-00004.pt", "resume.pt"):
+        a, b = (load_checkpoint(run / "checkpoints" / name) for run in (straight, resumed))
+        a.pop("stats", None), b.pop("stats", None)  # message counts differ: a resume says Hello
+        assert_identical(a, b, where=name)  # weights, optimisers, rngs, counters, replay chunks
+    for chunk in (straight / "checkpoints" / "replay").iterdir():
+        assert chunk.read_bytes() == (resumed / "checkpoints" / "replay" / chunk.name).read_bytes()
+    records = [[{k: v for k, v in r.items() if k != "wall_s"} for r in read_records(run)]
+               for run in (straight, resumed)]
+    assert records[0] == records[1] and len(records[0]) == 4
+    events = [json.loads(line)["event"] for line in (resumed / "events.jsonl").open()]
+    assert events.count("resumed") == 1 and events.count("joined") == 2
+
+
+def test_resume_keeps_the_runs_config_and_names_what_it_refuses(tmp_path):
+    missing = tether("learn", "--resume", str(tmp_path / "nothing"), check=False)
+    assert missing.returncode == 2 and "no config.yaml there" in missing.stderr
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "config.yaml").write_text("policy: ddqn\n")
+    changed = tether("run", "--resume", str(tmp_path / "run"), "--set", "seed=3", check=False)
+    assert changed.returncode == 2
+    assert "cannot change seed (allowed: episodes.count)" in changed.stderr
+    both = tether("learn", "--resume", str(tmp_path / "run"), "--config", "configs/ddqn.yaml",
+                  check=False)
+    assert both.returncode == 2 and "drop --config" in both.stderr
+
+
+WRITER = """
+import sys, torch
+from learner.checkpoint import save_checkpoint
+for version in range(1, 10**6):
+    save_checkpoint(sys.argv[1], {"version": version, "weights": torch.full((2_000_000,), version)})
+    print(version, flush=True)
+"""
+
+
+def test_a_sigkill_during_a_checkpoint_write_leaves_a_whole_checkpoint(tmp_path):
+    path = tmp_path / "model.pt"
+    for delay in (0.05, 0.13, 0.21, 0.34):
+        writer = subprocess.Popen([sys.executable, "-c", WRITER, str(path)], cwd=ROOT,
+                                  stdout=subprocess.PIPE, text=True)
+        assert writer.stdout.readline()  # one whole checkpoint is there; kill during the next
+        time.sleep(delay)
+        writer.kill()
+        writer.wait()
+        payload = load_checkpoint(path)
+        assert torch.equal(payload["weights"], torch.full((2_000_000,), payload["version"]))
+
+
+def test_an_unwritable_run_directory_is_a_clear_error(tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    result = tether("learn", "--run-dir", str(blocker / "run"), check=False)
+    assert result.returncode == 2
+    assert f"cannot create run directory {blocker / 'run'}" in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def limit_file_size():
+    """In the child: files may not grow past 100 kB, as on a disk that is nearly full."""
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # fail the write (EFBIG) instead of dying
+    resource.setrlimit(resource.RLIMIT_FSIZE, (100_000, 100_000))
+
+
+def test_a_full_disk_stops_the_learner_with_a_clear_error(tmp_path):
+    run_dir = tmp_path / "run"
+    result = subprocess.run(
+        [sys.executable, "-m", "tether", "run", "--config", "configs/ddqn.yaml", "--run-dir",
+         str(run_dir), *TINY, "--set", "message_log=false"],
+        cwd=ROOT, capture_output=True, text=True, timeout=120, preexec_fn=limit_file_size)
+    assert result.returncode != 0
+    assert "cannot write" in result.stderr and "File too large" in result.stderr
+    assert f"tether learn --resume {run_dir}" in result.stderr
+    assert "Traceback" not in result.stderr
+    assert not list((run_dir / "checkpoints").glob(".*.tmp"))  # no half-written file left

@@ -1,0 +1,51 @@
+"""`tether run` starts a failed simulator again, and the run loses only the episode it held."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+from learner.records import read_records
+from tests.conftest import ROOT
+
+
+def events(run_dir) -> list[dict]:
+    path = run_dir / "events.jsonl"
+    return [json.loads(line) for line in path.open()] if path.exists() else []
+
+
+def test_a_killed_simulator_is_started_again_and_the_run_completes(tmp_path):
+    run_dir = tmp_path / "run"
+    launcher = subprocess.Popen(
+        [sys.executable, "-m", "tether", "run", "--run-dir", str(run_dir),
+         "--set", "episodes.count=3", "--set", "episodes.robots=2", "--set", "sims.restarts=1",
+         "--set", "progress_bar=false"],
+        cwd=ROOT, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+        text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while not [e for e in events(run_dir) if e["event"] == "joined"]:
+            assert time.monotonic() < deadline and launcher.poll() is None, "no simulator joined"
+            time.sleep(0.02)
+        time.sleep(1.0)  # mid-episode: 2 robots need ~2,000 ticks to reach the goal
+        first = next(e for e in events(run_dir) if e["event"] == "joined")
+        os.kill(first["pid"], signal.SIGKILL)
+        _, stderr = launcher.communicate(timeout=180)
+    finally:
+        if launcher.poll() is None:
+            os.killpg(launcher.pid, signal.SIGKILL)
+    assert launcher.returncode == 0, stderr
+    assert "sim-0 exited with status -9; starting it again (0 restarts left)" in stderr
+    assert sorted(r["episode"] for r in read_records(run_dir)) == [0, 1, 2]
+    kinds = [(e["event"], e.get("why", "")) for e in events(run_dir)]
+    assert kinds.count(("joined", "")) == 2
+    # The restarted process took the dead one's place at once, not after the idle timeout.
+    aborted = [e for e in events(run_dir) if e["event"] == "episode_aborted"]
+    assert [e["episode"] for e in aborted] == [0]
+    assert aborted[0]["why"] == "replaced by a new process of the same name"
+    stats = json.loads((run_dir / "stats.json").read_text())
+    assert stats["episodes_aborted"] == 1 and stats["episodes_finished"] == 3
