@@ -32,6 +32,9 @@ def main(argv: list[str] | None = None) -> int:
     except LaunchError as err:
         print(f"tether {args.command}: {err}", file=sys.stderr)
         return 1
+    except OSError as err:  # a file the command reads or writes: name it, no traceback
+        print(f"tether {args.command}: {err.filename or ''}: {err.strerror or err}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("tether: interrupted", file=sys.stderr)
         return 130
