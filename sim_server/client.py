@@ -191,9 +191,11 @@ class SimClient:
         same turn; an Error from the learner ends the session (LearnerLost or LearnerRefused).
         """
         while True:
-            frame = self._receive(wait_s)
+            frames = self._receive(wait_s)
             try:
-                reply = decode(frame)
+                if len(frames) != 1:
+                    raise ProtocolError("malformed", f"message: {len(frames)} frames, expected one")
+                reply = decode(frames[0])
             except ProtocolError as err:
                 self._refuse(err.code, err.detail, err.seq)
                 continue
@@ -227,15 +229,17 @@ class SimClient:
         self._log("out", payload)
         self._refusal = None
 
-    def _receive(self, wait_s: float) -> bytes:
-        """The learner's next frame; LearnerLost if none comes in ``wait_s`` or it disconnects."""
+    def _receive(self, wait_s: float) -> list[bytes]:
+        """The learner's next message (one frame, unless it misbehaves); LearnerLost if none
+        comes in ``wait_s`` or the connection drops."""
         deadline = time.monotonic() + wait_s
         while (remaining := deadline - time.monotonic()) > 0:
             ready = dict(self._poller.poll(remaining * 1000))
             if self.socket in ready:
-                frame = self.socket.recv()
-                self._log("in", frame)
-                return frame
+                frames = self.socket.recv_multipart()
+                for frame in frames:
+                    self._log("in", frame)
+                return frames
             if self._monitor in ready:
                 event = recv_monitor_message(self._monitor)
                 if event["event"] == zmq.EVENT_DISCONNECTED:
