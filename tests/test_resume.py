@@ -21,7 +21,7 @@ from learner.records import read_records
 from learner.replay import Batch, ReplayBuffer
 from learner.replay_journal import ReplayJournal
 from tests.compare import assert_identical
-from tests.conftest import ROOT, tether
+from tests.conftest import ROOT, tether, wait_for_file
 
 TINY = ["--set", "world.max_ticks=60", "--set", "episodes.robots=2", "--set", "episodes.count=4",
         "--set", "training.checkpoint_every_episodes=2", "--set", "progress_bar=false"]
@@ -71,16 +71,22 @@ def test_the_director_resumes_its_plan_and_reruns_what_was_in_flight():
     assert again.next_episode(0) is None
 
 
+def wait_for_resume_point(run_dir, process: subprocess.Popen) -> None:
+    """Return as soon as the first resume point is written (without reading it)."""
+    point = run_dir / "checkpoints" / "resume.pt"
+    deadline = time.monotonic() + 120
+    while not point.exists():
+        assert process.poll() is None and time.monotonic() < deadline, "no resume point written"
+        time.sleep(0.005)
+
+
 def kill_after_first_resume_point(run_dir, *args) -> int:
     """Start `tether run`, SIGKILL its whole process group once the first resume point is
     written (the learner is then into the next episode); returns the records written."""
     launcher = subprocess.Popen([sys.executable, "-m", "tether", "run", "--run-dir", str(run_dir),
                                  *args], cwd=ROOT, start_new_session=True,
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    point = run_dir / "checkpoints" / "resume.pt"
-    deadline = time.monotonic() + 120
-    while not point.exists() and launcher.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.005)
+    wait_for_resume_point(run_dir, launcher)
     os.killpg(launcher.pid, signal.SIGKILL)
     launcher.wait()
     return len(read_records(run_dir))
@@ -168,3 +174,28 @@ def test_a_full_disk_stops_the_learner_with_a_clear_error(tmp_path):
     assert f"tether learn --resume {run_dir}" in result.stderr
     assert "Traceback" not in result.stderr
     assert not list((run_dir / "checkpoints").glob(".*.tmp"))  # no half-written file left
+
+
+def test_a_resumed_learner_takes_its_old_port_and_the_simulator_rejoins_on_its_own(tmp_path):
+    run_dir = tmp_path / "run"
+    learner = subprocess.Popen([sys.executable, "-m", "tether", "learn", "--run-dir", str(run_dir),
+                                "--config", "configs/ddqn.yaml", *TINY], cwd=ROOT,
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    endpoint = wait_for_file(run_dir / "endpoint", learner)
+    sim = subprocess.Popen([sys.executable, "-m", "sim_server", "--endpoint", endpoint,
+                            "--rejoin", "60"], cwd=ROOT, stdout=subprocess.PIPE,
+                           stderr=subprocess.STDOUT, text=True)
+    try:
+        wait_for_resume_point(run_dir, learner)
+        learner.kill()
+        learner.wait()
+        resumed = tether("learn", "--resume", str(run_dir), timeout=180)
+        assert f"serving {endpoint}" in resumed.stdout
+        output, _ = sim.communicate(timeout=60)
+    finally:
+        for process in (learner, sim):
+            if process.poll() is None:
+                process.kill()
+    assert sim.returncode == 0, output
+    assert "rejoin" in output
+    assert sorted(r["episode"] for r in read_records(run_dir)) == [0, 1, 2, 3]
