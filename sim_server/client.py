@@ -144,10 +144,10 @@ class SimClient:
         errors = {k.removeprefix("errors."): n for k, n in self.stats.items() if k.startswith("errors.")}
         if errors:
             counts = ", ".join(f"{code} {n}" for code, n in sorted(errors.items()))
-            text += (f"; {sum(errors.values())} bad messages from the learner answered with "
-                     f"errors ({counts})")
+            text += (f"; {_count(sum(errors.values()), 'bad message')} from the learner answered "
+                     f"with errors ({counts})")
         if self.stats["rejoins"]:
-            text += f"; rejoined the learner {self.stats['rejoins']} times"
+            text += f"; rejoined the learner {_count(self.stats['rejoins'], 'time')}"
         return text
 
     # --- one session: Hello, Welcome, then Steps and Acts -------------------------------------
@@ -259,8 +259,8 @@ class SimClient:
         if rejoining.budget_s <= 0:
             return f"{rejoining.why}; not rejoining (--rejoin 0)"
         waited = time.monotonic() - rejoining.started
-        return (f"{rejoining.why}; gave up after {waited:.1f} s and {rejoining.attempts} attempts "
-                f"to rejoin (--rejoin {rejoining.budget_s:g})")
+        return (f"{rejoining.why}; gave up after {waited:.1f} s and "
+                f"{_count(rejoining.attempts, 'attempt')} to rejoin (--rejoin {rejoining.budget_s:g})")
 
     def _open_socket(self) -> tuple[zmq.Socket, zmq.Socket]:
         """A fresh DEALER, and a monitor that tells at once when the learner's end closes."""
@@ -287,6 +287,10 @@ class SimClient:
     def _log(self, direction: str, payload: bytes) -> None:
         if self.log is not None:
             self.log.write(direction, b"learner", payload)
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}" + ("" if n == 1 else "s")
 
 
 def _describe(message) -> str:

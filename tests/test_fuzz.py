@@ -239,6 +239,6 @@ def test_a_fuzzed_simulator_refuses_every_bad_reply_and_steps_on():
         status, out, err = learner.finish()
         assert status == 0, err
         assert f"{sent + 1} bad messages from the learner answered with errors" in out
-        assert "rejoined the learner 1 times" in out
+        assert "rejoined the learner 1 time\n" in out
     finally:
         learner.close()

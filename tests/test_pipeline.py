@@ -289,7 +289,7 @@ def test_simulator_rejoins_a_learner_that_restarted(fake_learner):
     fake_learner.send(Goodbye(reason="done"))
     status, out, err = fake_learner.finish()
     assert status == 0, err
-    assert "rejoined the learner 1 times" in out
+    assert "rejoined the learner 1 time\n" in out
     assert "rejoined the learner at" in err
 
 
@@ -301,7 +301,7 @@ def test_simulator_says_hello_again_to_a_learner_that_forgot_it(fake_learner):
     fake_learner.ask(Welcome(run_id="fake", world=WorldSettings()))
     fake_learner.send(Goodbye(reason="done"))
     status, out, err = fake_learner.finish()
-    assert status == 0 and "rejoined the learner 1 times" in out, err
+    assert status == 0 and "rejoined the learner 1 time\n" in out, err
 
 
 @pytest.mark.parametrize("how", ["ctrl-c", "sigterm"])
