@@ -17,6 +17,7 @@ It survives a learner that misbehaves or goes away (docs/protocol.md, Reliabilit
 from __future__ import annotations
 
 import os
+import socket
 import sys
 import time
 from collections import Counter
@@ -37,6 +38,10 @@ BACKOFF_FIRST_S = 0.25
 """Wait before the first attempt to rejoin a lost learner; doubled after every attempt ..."""
 BACKOFF_CAP_S = 5.0
 """... up to this (the ZeroMQ guide's Paranoid Pirate backoff)."""
+HANDSHAKE_FAILURES = {
+    zmq.EVENT_HANDSHAKE_FAILED_AUTH: "our key is not allowed",
+    zmq.EVENT_HANDSHAKE_FAILED_PROTOCOL: "security mechanism or protocol mismatch",
+}
 
 
 class LearnerLost(RuntimeError):
@@ -44,7 +49,7 @@ class LearnerLost(RuntimeError):
 
 
 class LearnerRefused(RuntimeError):
-    """The learner refused what we sent with an Error: our bug, and we cannot go on."""
+    """The learner refused us (an Error to what we sent, or our keys): trying again cannot help."""
 
 
 class GaveUp(RuntimeError):
@@ -241,10 +246,23 @@ class SimClient:
                     self._log("in", frame)
                 return frames
             if self._monitor in ready:
-                event = recv_monitor_message(self._monitor)
-                if event["event"] == zmq.EVENT_DISCONNECTED:
-                    raise LearnerLost(f"learner at {self.options.endpoint} closed the connection")
+                self._connection_event(recv_monitor_message(self._monitor)["event"])
         raise LearnerLost(f"no answer from {self.options.endpoint} in {wait_s:g} s")
+
+    def _connection_event(self, event: int) -> None:
+        """A connection closed after its handshake loses the learner; one refused in the
+        handshake (CURVE keys, or none where the learner wants them) will not mend by itself,
+        so it ends the run. libzmq does not always report why before it hangs up."""
+        if event == zmq.EVENT_HANDSHAKE_SUCCEEDED:
+            self._handshaken = True
+            return
+        endpoint = self.options.endpoint
+        if event == zmq.EVENT_DISCONNECTED and self._handshaken:
+            raise LearnerLost(f"learner at {endpoint} closed the connection")
+        why = HANDSHAKE_FAILURES.get(event, "it hung up before the handshake completed")
+        raise LearnerRefused(f"learner at {endpoint} refused the connection in the handshake "
+                             f"({why}): check --server-key and --key, and that the learner "
+                             "allows this simulator's public key")
 
     def _rejoin(self, rejoining: Rejoining) -> None:
         """Drop the socket (and with it any late answer), wait, and open a fresh one."""
@@ -263,17 +281,21 @@ class SimClient:
                 f"{_count(rejoining.attempts, 'attempt')} to rejoin (--rejoin {rejoining.budget_s:g})")
 
     def _open_socket(self) -> tuple[zmq.Socket, zmq.Socket]:
-        """A fresh DEALER, and a monitor that tells at once when the learner's end closes."""
-        socket = self._context.socket(zmq.DEALER)
-        socket.setsockopt(zmq.LINGER, 0)
-        socket.setsockopt(zmq.MAXMSGSIZE, TRANSPORT_LIMIT_BYTES)
+        """A fresh DEALER, and a monitor that tells at once when the learner's end closes or
+        refuses the handshake."""
+        dealer = self._context.socket(zmq.DEALER)
+        dealer.setsockopt(zmq.LINGER, 0)
+        dealer.setsockopt(zmq.MAXMSGSIZE, TRANSPORT_LIMIT_BYTES)
         if self.options.server_certificate or self.options.certificate:
-            secure_client(socket, self.options.server_certificate, self.options.certificate)
-        monitor = socket.get_monitor_socket(zmq.EVENT_DISCONNECTED)
-        socket.connect(self.options.endpoint)
-        self._poller.register(socket, zmq.POLLIN)
+            secure_client(dealer, self.options.server_certificate, self.options.certificate)
+        monitor = dealer.get_monitor_socket(zmq.EVENT_DISCONNECTED | zmq.EVENT_HANDSHAKE_SUCCEEDED
+                                            | zmq.EVENT_HANDSHAKE_FAILED_AUTH
+                                            | zmq.EVENT_HANDSHAKE_FAILED_PROTOCOL)
+        self._handshaken = False
+        dealer.connect(self.options.endpoint)
+        self._poller.register(dealer, zmq.POLLIN)
         self._poller.register(monitor, zmq.POLLIN)
-        return socket, monitor
+        return dealer, monitor
 
     def _close_socket(self) -> None:
         if self.socket.closed:
@@ -287,6 +309,12 @@ class SimClient:
     def _log(self, direction: str, payload: bytes) -> None:
         if self.log is not None:
             self.log.write(direction, b"learner", payload)
+
+
+def default_name() -> str:
+    """A name no other simulator has: the learner takes a Hello from a name it knows for that
+    simulator restarted, and drops the old session."""
+    return f"sim-{socket.gethostname()}-{os.getpid()}"
 
 
 def _count(n: int, noun: str) -> str:

@@ -226,6 +226,26 @@ def test_simulator_gives_up_rejoining_when_its_budget_is_spent():
     assert int(gave_up[3]) == 3  # after 0.25 s, then 0.5 s of backoff, then what is left
 
 
+def test_two_simulators_started_without_names_share_the_run(learner_process):
+    """The learner takes a Hello from a name it knows for a restart and drops the old session;
+    default names are unique, so two default simulators do not keep replacing each other."""
+    process, endpoint, run_dir = learner_process(
+        "episodes.count=2", "episodes.robots=2", "world.max_ticks=30", "sims.processes=2")
+    sims = [subprocess.Popen([sys.executable, "-m", "sim_server", "--endpoint", endpoint],
+                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+            for _ in range(2)]
+    try:
+        assert process.wait(timeout=60) == 0
+        outputs = [sim.communicate(timeout=20)[0] for sim in sims]
+    finally:
+        for sim in sims:
+            if sim.poll() is None:
+                sim.kill()
+    assert [sim.returncode for sim in sims] == [0, 0], outputs
+    assert len({r["sim"] for r in read_records(run_dir)}) == 2
+    assert "episodes_aborted" not in json.loads((run_dir / "stats.json").read_text())
+
+
 @pytest.fixture
 def fake_learner():
     learner = FakeLearner()

@@ -33,10 +33,10 @@ def test_listed_simulator_is_served_and_an_unlisted_one_is_refused(keys, learner
     refused = tether("sim", "--endpoint", endpoint, "--reply-timeout", "2", "--name", "b",
                      "--server-key", server_key, "--key", str(folder / "sim-b.key_secret"),
                      check=False, timeout=30)
-    assert refused.returncode == 2 and "no answer" in refused.stderr
+    assert refused.returncode == 2 and "refused the connection in the handshake" in refused.stderr
 
     no_keys = tether("sim", "--endpoint", endpoint, "--reply-timeout", "2", check=False, timeout=30)
-    assert no_keys.returncode == 2
+    assert no_keys.returncode == 2 and "refused the connection in the handshake" in no_keys.stderr
 
     served = tether("sim", "--endpoint", endpoint, "--name", "a", "--server-key", server_key,
                     "--key", str(folder / "sim-a.key_secret"), timeout=60)

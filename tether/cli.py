@@ -51,7 +51,7 @@ def _parser() -> argparse.ArgumentParser:
     sim = commands.add_parser("sim", help="run a simulator process that serves a learner")
     sim.add_argument("--endpoint", required=True, help="learner endpoint, e.g. tcp://127.0.0.1:5555")
     sim.add_argument("--envs", type=int, default=1, help="environments stepped together")
-    sim.add_argument("--name", default="sim", help="name in the learner's records")
+    sim.add_argument("--name", help="name in the learner's records (default: sim-HOST-PID)")
     sim.add_argument("--message-log", help="write every message to this file")
     sim.add_argument("--reply-timeout", type=float, default=60.0, help="seconds to wait for the learner")
     sim.add_argument("--rejoin", type=float, default=60.0,
@@ -166,9 +166,9 @@ def _cmd_learn(args: argparse.Namespace) -> int:
 
 
 def _cmd_sim(args: argparse.Namespace) -> int:
-    from sim_server.client import SimOptions, run_simulator
+    from sim_server.client import SimOptions, default_name, run_simulator
 
-    options = SimOptions(endpoint=args.endpoint, name=args.name, envs=args.envs,
+    options = SimOptions(endpoint=args.endpoint, name=args.name or default_name(), envs=args.envs,
                          reply_timeout_s=args.reply_timeout, rejoin_s=args.rejoin,
                          message_log=args.message_log,
                          server_certificate=args.server_key, certificate=args.key)
