@@ -4,7 +4,8 @@ The simulator never decides the experiment: it introduces itself (Hello), builds
 the Welcome, and then answers each Act with the next Step of all its environments, starting
 whatever episodes the Act names, until the learner says Goodbye.
 
-It survives a learner that misbehaves or goes away (docs/protocol.md, Reliability):
+It survives a learner that misbehaves or goes away (docs/protocol.md, "A simulator with a
+misbehaving or lost learner"):
 - a reply it cannot use (unreadable, out of turn, an Act that ``VecEnv.apply`` refuses) is
   answered with a typed ``Error`` and counted; the worlds are untouched and the simulator
   waits for another answer to the same turn;
