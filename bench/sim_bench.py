@@ -24,7 +24,7 @@ import numpy as np
 
 from protocol.messages import Act
 from protocol.world import EpisodeSpec, WorldSettings
-from sim_server.bodies import read_poses
+from sim_server.bodies import PoseReader
 from sim_server.physics import ROBOT_RADIUS_M
 from sim_server.sensing import SENSOR_ANGLES_RAD, ProximitySensors, scene_of, sensor_model
 from sim_server.vec_env import VecEnv
@@ -103,7 +103,7 @@ def sensing_costs(n_envs: int, robots: int, repeats: int) -> dict[str, float]:
     model = sensor_model(SETTINGS)
     sensors = ProximitySensors(model)
     sensors.configure(scene_of(worlds))
-    poses = read_poses([r for w in worlds for r in w.robots] + [w.cylinder for w in worlds])
+    poses = PoseReader([r for w in worlds for r in w.robots] + [w.cylinder for w in worlds]).read()
     robot_pose = poses[: n_envs * robots]
     ours = sensors.read(robot_pose, poses[:, :2])
     reference = box2d_sensing(worlds, model).reshape(ours.shape)

@@ -27,14 +27,27 @@ _SET_LINEAR_VELOCITY = _compiled(Box2D.b2Body.linearVelocity.fset)
 _SET_ANGULAR_VELOCITY = _compiled(Box2D.b2Body.angularVelocity.fset)
 
 
-def read_poses(bodies: Sequence[Box2D.b2Body]) -> np.ndarray:
-    """(len(bodies), 3) float64 x, y (m) and angle (rad, unwrapped) of each body."""
-    positions = list(map(_POSITION, bodies))
-    poses = np.empty((len(bodies), 3))
-    poses[:, 0] = list(map(_X, positions))
-    poses[:, 1] = list(map(_Y, positions))
-    poses[:, 2] = list(map(_ANGLE, bodies))
-    return poses
+class PoseReader:
+    """Reads the poses of a fixed list of bodies, as often as asked.
+
+    ``body.position`` hands out a new proxy object on every call (0.44 µs a body, as much as
+    reading x, y and the angle together), but the proxy points at the body's own position
+    vector, which Box2D updates in place. So the proxies are taken once, here, and each read
+    is three calls per body. They are valid as long as the bodies' world lives: make a new
+    reader whenever the bodies change.
+    """
+
+    def __init__(self, bodies: Sequence[Box2D.b2Body]) -> None:
+        self._bodies = list(bodies)
+        self._positions = list(map(_POSITION, self._bodies))
+
+    def read(self) -> np.ndarray:
+        """(len(bodies), 3) float64 x, y (m) and angle (rad, unwrapped) of each body."""
+        poses = np.empty((len(self._bodies), 3))
+        poses[:, 0] = list(map(_X, self._positions))
+        poses[:, 1] = list(map(_Y, self._positions))
+        poses[:, 2] = list(map(_ANGLE, self._bodies))
+        return poses
 
 
 def set_velocities(bodies: Sequence[Box2D.b2Body], vx_m_s: np.ndarray, vy_m_s: np.ndarray,

@@ -25,7 +25,7 @@ import numpy as np
 from protocol.messages import OBS_SIZE, Act, EnvStatus, Step
 from protocol.world import EpisodeSpec, WorldSettings
 from sim_server import drive
-from sim_server.bodies import read_poses
+from sim_server.bodies import PoseReader
 from sim_server.geometry import wrap_angle
 from sim_server.layout import Layout, make_layout
 from sim_server.observe import observe
@@ -65,7 +65,7 @@ class _Rows:
     alive: np.ndarray  # (R,) bool
     fail_tick: np.ndarray  # (R,) int64
     worlds: list[Box2D.b2World]  # (L,)
-    bodies: list[Box2D.b2Body]  # (R + L,) every robot (row order), then every cylinder
+    moving: PoseReader  # (R + L,) bodies: every robot (row order), then every cylinder
     controls: list[Box2D.b2Body]  # (R,) drive control bodies
     heading: np.ndarray  # (R,) float64 last read robot headings, rad
 
@@ -171,7 +171,7 @@ class VecEnv:
     def _observe(self, stepping: np.ndarray, layouts: dict[int, Layout]) -> Step:
         """Read the worlds of every env with rows; sense, observe, score, decide the ends."""
         rows = self._rows
-        poses = read_poses(rows.bodies)
+        poses = rows.moving.read()
         poses[:, 2] = wrap_angle(poses[:, 2])
         robot_pose = poses[: len(rows.robot_env)]
         rows.heading = robot_pose[:, 2]
@@ -252,7 +252,7 @@ class VecEnv:
             robot_env=robot_env, robot_index=robot_index, robot_goal=self._goal[robot_env],
             wheels=np.concatenate(wheels), alive=np.concatenate(alive),
             fail_tick=np.concatenate(fail_tick), worlds=[w.world for w in worlds],
-            bodies=[robot for w in worlds for robot in w.robots] + [w.cylinder for w in worlds],
+            moving=PoseReader([robot for w in worlds for robot in w.robots] + [w.cylinder for w in worlds]),
             controls=[control for w in worlds for control in w.controls],
             heading=np.zeros(starts[-1]),
         )
