@@ -3,7 +3,9 @@
 Every tick reads the pose of every moving body and hands every control body its velocity. Box2D's
 Python properties (``body.position.x``) wrap each compiled SWIG call in one or two Python
 layers that cost as much as the call itself (measured 1.45 vs 0.73 µs per body read), so these
-functions call the SWIG functions under the properties directly, mapped over whole lists.
+functions call the SWIG functions under the properties directly, mapped over whole lists, and
+pass them SWIG's own pointer objects (``handles``) rather than the Python proxies around them:
+a proxy costs each call an attribute look-up (measured 56 vs 94 ns a read).
 """
 
 from __future__ import annotations
@@ -27,6 +29,12 @@ _SET_LINEAR_VELOCITY = _compiled(Box2D.b2Body.linearVelocity.fset)
 _SET_ANGULAR_VELOCITY = _compiled(Box2D.b2Body.angularVelocity.fset)
 
 
+def handles(objects: Sequence[object]) -> list[object]:
+    """The SWIG pointer objects of these Box2D objects, which the compiled functions take
+    as they take the objects. Like the objects, they are valid while their world lives."""
+    return [obj.this for obj in objects]
+
+
 class PoseReader:
     """Reads the poses of a fixed list of bodies, as often as asked.
 
@@ -38,8 +46,8 @@ class PoseReader:
     """
 
     def __init__(self, bodies: Sequence[Box2D.b2Body]) -> None:
-        self._bodies = list(bodies)
-        self._positions = list(map(_POSITION, self._bodies))
+        self._bodies = handles(bodies)
+        self._positions = handles(list(map(_POSITION, self._bodies)))
 
     def read(self) -> np.ndarray:
         """(len(bodies), 3) float64 x, y (m) and angle (rad, unwrapped) of each body."""
@@ -50,8 +58,8 @@ class PoseReader:
         return poses
 
 
-def set_velocities(bodies: Sequence[Box2D.b2Body], vx_m_s: np.ndarray, vy_m_s: np.ndarray,
+def set_velocities(bodies: Sequence[object], vx_m_s: np.ndarray, vy_m_s: np.ndarray,
                    turn_rad_s: np.ndarray) -> None:
-    """Give each body its linear (vx, vy) and angular velocity."""
+    """Give each body (a Box2D body or its handle) its linear (vx, vy) and angular velocity."""
     list(map(_SET_LINEAR_VELOCITY, bodies, zip(vx_m_s.tolist(), vy_m_s.tolist(), strict=True)))
     list(map(_SET_ANGULAR_VELOCITY, bodies, turn_rad_s.tolist()))

@@ -64,10 +64,9 @@ def body_twist(wheels_cm_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return (left + right) * 0.5, (right - left) / AXLE_M
 
 
-def command(
-    controls: Sequence[Box2D.b2Body], heading_rad: np.ndarray, wheels_cm_s: np.ndarray
-) -> None:
-    """Hand every control body the velocity its robot's wheels ask for over the next tick.
+def command(controls: Sequence[object], heading_rad: np.ndarray, wheels_cm_s: np.ndarray) -> None:
+    """Hand every control body (or its handle, ``sim_server.bodies.handles``) the velocity its
+    robot's wheels ask for over the next tick.
 
     A velocity is constant over a tick while the robot turns, so it points along the heading
     half a tick ahead: the chord of the arc that the wheels drive, so that turning robots stay

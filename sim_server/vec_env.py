@@ -25,7 +25,7 @@ import numpy as np
 from protocol.messages import OBS_SIZE, Act, EnvStatus, Step
 from protocol.world import EpisodeSpec, WorldSettings
 from sim_server import drive
-from sim_server.bodies import PoseReader
+from sim_server.bodies import PoseReader, handles
 from sim_server.geometry import wrap_angle
 from sim_server.layout import Layout, make_layout
 from sim_server.observe import observe
@@ -66,7 +66,7 @@ class _Rows:
     fail_tick: np.ndarray  # (R,) int64
     worlds: list[Box2D.b2World]  # (L,)
     moving: PoseReader  # (R + L,) bodies: every robot (row order), then every cylinder
-    controls: list[Box2D.b2Body]  # (R,) drive control bodies
+    controls: list[object]  # (R,) handles of the drive control bodies
     heading: np.ndarray  # (R,) float64 last read robot headings, rad
 
 
@@ -253,7 +253,7 @@ class VecEnv:
             wheels=np.concatenate(wheels), alive=np.concatenate(alive),
             fail_tick=np.concatenate(fail_tick), worlds=[w.world for w in worlds],
             moving=PoseReader([robot for w in worlds for robot in w.robots] + [w.cylinder for w in worlds]),
-            controls=[control for w in worlds for control in w.controls],
+            controls=handles([control for w in worlds for control in w.controls]),
             heading=np.zeros(starts[-1]),
         )
 
