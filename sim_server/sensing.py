@@ -139,7 +139,10 @@ class ProximitySensors:
     Work arrays are laid out ray-major, (ray, shape slot, robot), so that the robot axis is
     the contiguous one: every broadcast then runs numpy's inner loop over all R robots at once
     (with robot-major arrays it runs over 24 rays at a time, measured 3x slower). They are
-    allocated by ``configure``, so ``read`` allocates little.
+    allocated by ``configure``, so ``read`` allocates little, and so are full-shape copies of
+    the per-ray constants: numpy's loops over a broadcast (stride-0) operand were measured 2-3x
+    slower than over contiguous ones, so the per-robot values are spread over the rays once
+    (``np.copyto``) and every product after that is between contiguous arrays.
     """
 
     def __init__(self, model: SensorModel) -> None:
@@ -155,15 +158,20 @@ class ProximitySensors:
         others = others + (others >= scene.robot_slot)
         self._gather = scene.robot_env * slots + others
         radius2 = np.where(scene.disc_radius < 0, NO_DISC_RADIUS2, scene.disc_radius**2)
-        self._radius2 = radius2.reshape(-1)[self._gather].astype(np.float32)
+        discs = (SENSOR_COUNT, slots - 1, robots)
+        self._radius2 = _spread(radius2.reshape(-1)[self._gather].astype(np.float32), discs)
         box = np.moveaxis(scene.boxes[scene.robot_env], 1, 0)  # (B, R, 5)
         self._box_centre = box[..., 0:2]
         self._box_half = box[..., 2:4]
         self._box_cos = np.cos(box[..., 4])
         self._box_sin = np.sin(box[..., 4])
-        self._along = np.empty((SENSOR_COUNT, slots - 1, robots), dtype=np.float32)
-        self._work = np.empty_like(self._along)
-        self._off = np.empty_like(self._along)
+        rays = (SENSOR_COUNT, robots)
+        self._ray_cos, self._ray_sin = _spread(_COS_COLUMN, rays), _spread(_SIN_COLUMN, rays)
+        self._inner_x, self._inner_y = np.full(rays, _ARENA_INNER_X_M), np.full(rays, _ARENA_INNER_Y_M)
+        self._heading_cos, self._heading_sin = np.empty(rays), np.empty(rays)
+        self._ray_x, self._ray_y, self._to_x, self._to_y = (np.empty(rays) for _ in range(4))
+        self._disc_cos, self._disc_sin = _spread(_COS32[..., None], discs), _spread(_SIN32[..., None], discs)
+        self._ahead, self._left, self._along, self._off = (np.empty(discs, np.float32) for _ in range(4))
 
     def read(self, robot_pose: np.ndarray, moving_xy: np.ndarray) -> np.ndarray:
         """(R, 24) readings for robots at ``robot_pose`` (R, 3), with the moving bodies (in the
@@ -182,10 +190,22 @@ class ProximitySensors:
     def _border(self, x, y, cos, sin) -> np.ndarray:
         """Distance along each ray from the body surface to the arena's inner faces: the
         face a ray leaves through is the one its direction's signs point at."""
-        ray_x = _COS_COLUMN * cos - _SIN_COLUMN * sin  # (24, R) world-frame directions
-        ray_y = _COS_COLUMN * sin + _SIN_COLUMN * cos
-        to_x = (np.copysign(_ARENA_INNER_X_M, ray_x) - x) / ray_x
-        to_y = (np.copysign(_ARENA_INNER_Y_M, ray_y) - y) / ray_y
+        cos_h, sin_h, ray_x, ray_y = self._heading_cos, self._heading_sin, self._ray_x, self._ray_y
+        to_x, to_y = self._to_x, self._to_y
+        np.copyto(cos_h, cos)
+        np.copyto(sin_h, sin)
+        np.multiply(self._ray_cos, cos_h, out=ray_x)  # (24, R) world-frame directions
+        np.multiply(self._ray_sin, sin_h, out=to_x)
+        np.subtract(ray_x, to_x, out=ray_x)
+        np.multiply(self._ray_cos, sin_h, out=ray_y)
+        np.multiply(self._ray_sin, cos_h, out=to_x)
+        np.add(ray_y, to_x, out=ray_y)
+        np.copysign(self._inner_x, ray_x, out=to_x)
+        np.subtract(to_x, x, out=to_x)
+        np.divide(to_x, ray_x, out=to_x)
+        np.copysign(self._inner_y, ray_y, out=to_y)
+        np.subtract(to_y, y, out=to_y)
+        np.divide(to_y, ray_y, out=to_y)
         np.minimum(to_x, to_y, out=to_x)
         return np.subtract(to_x, ROBOT_RADIUS_M, out=to_x)
 
@@ -202,14 +222,14 @@ class ProximitySensors:
         flat = self._disc_xy.reshape(-1, 2)
         wx = flat[:, 0][self._gather] - x  # (S - 1, R), world frame
         wy = flat[:, 1][self._gather] - y
-        ahead = (cos * wx + sin * wy).astype(np.float32)
-        left = (cos * wy - sin * wx).astype(np.float32)
-        along, work, off = self._along, self._work, self._off
-        np.multiply(_COS32[..., None], ahead, out=along)
-        np.multiply(_SIN32[..., None], left, out=work)
-        np.add(along, work, out=along)
-        np.multiply(_COS32[..., None], left, out=off)
-        np.multiply(_SIN32[..., None], ahead, out=work)
+        ahead, left, along, off = self._ahead, self._left, self._along, self._off  # (24, S - 1, R)
+        np.copyto(ahead, (cos * wx + sin * wy).astype(np.float32))
+        np.copyto(left, (cos * wy - sin * wx).astype(np.float32))
+        np.multiply(self._disc_cos, ahead, out=along)
+        np.multiply(self._disc_sin, left, out=off)
+        np.add(along, off, out=along)
+        np.multiply(self._disc_cos, left, out=off)
+        work = np.multiply(self._disc_sin, ahead, out=left)  # left is not needed again
         np.subtract(off, work, out=off)
         np.multiply(off, off, out=work)
         np.subtract(self._radius2, work, out=work)
@@ -237,6 +257,11 @@ class ProximitySensors:
         near = np.maximum(near_x, near_y)
         hit = (near >= 0.0) & (near <= np.minimum(far_x, far_y))
         return np.where(hit, near, np.inf).min(axis=1)
+
+
+def _spread(values: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+    """A contiguous array of ``shape`` holding ``values`` broadcast to it."""
+    return np.ascontiguousarray(np.broadcast_to(values, shape))
 
 
 def _slab(start: np.ndarray, ray: np.ndarray, half: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
