@@ -147,6 +147,9 @@ class ExperimentConfig:
     curve: CurveSettings = field(default_factory=CurveSettings)
     idle_timeout_s: float = 60.0
     """A simulator silent for this long is dropped and its unfinished episodes are re-issued."""
+    batch_steps: bool = True
+    """Answer the Steps of all simulators waiting at once, with one forward pass; false answers
+    one message at a time (as the original pipeline did)."""
 
     def __post_init__(self) -> None:
         if self.curve.enabled != (self.curve.allowed_clients is not None):

@@ -6,7 +6,8 @@ seam narrow lets the same server run a scripted policy, evaluate a checkpoint or
 
 from __future__ import annotations
 
-from typing import Any, Protocol
+from collections.abc import Callable
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
@@ -16,13 +17,22 @@ from learner.records import EpisodeRecord
 from protocol.messages import Step
 
 
+class ActRequest(NamedTuple):
+    """One simulator's Step to answer."""
+
+    sim: str
+    step: Step
+    acting: np.ndarray
+    """bool (R,): the rows of running episodes (the simulator ignores the others)."""
+
+
 class Controller(Protocol):
     record_fields: tuple[str, ...]
     """Names of the extra fields ``episode_finished`` adds to each episode record."""
 
-    def actions(self, sim: str, step: Step, acting: np.ndarray) -> np.ndarray:
-        """Wheel-speed changes (R, 2) float32 cm/s for every robot row; ``acting`` marks the rows
-        of running episodes (other rows are ignored by the simulator)."""
+    def actions(self, requests: list[ActRequest]) -> list[np.ndarray]:
+        """Wheel-speed changes (R, 2) float32 cm/s for every robot row of each request's Step,
+        decided together (the server batches the Steps of all simulators waiting)."""
         ...
 
     def after_reply(self) -> None:
@@ -56,11 +66,8 @@ class PolicyController:
     def __init__(self, policy: Policy) -> None:
         self.policy = policy
 
-    def actions(self, sim: str, step: Step, acting: np.ndarray) -> np.ndarray:
-        actions = np.zeros((len(step.obs), 2), dtype=np.float32)
-        if acting.any():
-            actions[acting] = self.policy.wheel_deltas(step.obs[acting])
-        return actions
+    def actions(self, requests: list[ActRequest]) -> list[np.ndarray]:
+        return on_acting_rows(requests, self.policy.wheel_deltas, (2,), np.float32)
 
     def after_reply(self) -> None:
         pass
@@ -70,3 +77,21 @@ class PolicyController:
 
     def forget(self, sim: str) -> None:
         pass
+
+
+def on_acting_rows(
+    requests: list[ActRequest],
+    decide: Callable[[np.ndarray], np.ndarray],
+    shape: tuple[int, ...],
+    dtype: type[np.generic],
+) -> list[np.ndarray]:
+    """``decide`` called once on the acting rows of every request (one forward pass for all
+    simulators), its answer scattered back per request; rows not acting get zeros."""
+    out = [np.zeros((len(r.step.obs), *shape), dtype=dtype) for r in requests]
+    counts = [int(r.acting.sum()) for r in requests]
+    if sum(counts):
+        decided = decide(np.concatenate([r.step.obs[r.acting] for r in requests]))
+        for rows, request, part in zip(out, requests, np.split(decided, np.cumsum(counts)[:-1]),
+                                       strict=True):
+            rows[request.acting] = part
+    return out

@@ -102,6 +102,7 @@ def learn(config: ExperimentConfig, run_dir: Path, *, resume: bool = False) -> d
         stats=stats,
         events=events,
         on_episode_recorded=checkpointer.episode_recorded if checkpointer else None,
+        batch_steps=config.batch_steps,
     )
     write_text_atomically(run_dir / ENDPOINT_FILE, server.endpoint + "\n")
     print(f"learner: serving {server.endpoint}, run directory {run_dir}"

@@ -20,7 +20,7 @@ import zmq
 from zmq.utils.monitor import recv_monitor_message
 
 from learner.config import CurveSettings
-from learner.controller import Controller
+from learner.controller import ActRequest, Controller
 from learner.director import Director
 from learner.metrics import Sinks
 from learner.records import EpisodeRecord, EventWriter
@@ -31,6 +31,10 @@ from protocol.security import secure_server
 from protocol.world import EpisodeSpec, WorldSettings
 
 POLL_MS = 200
+NAME_REUSE_AFTER_S = 0.5
+"""A Hello may take over the name of a session silent this long (a process that died and was
+started again: `tether run` waits 1 s first); a live simulator's name is refused, so that two
+of one name cannot evict each other in turn."""
 ACTING = np.array([s in (EnvStatus.FIRST, EnvStatus.RUNNING) for s in EnvStatus])
 
 
@@ -50,6 +54,7 @@ class SimSession:
 
     name: str
     n_envs: int
+    pid: int
     next_seq: int = 0
     last_seen: float = 0.0
     episodes: list[Episode | None] = field(default_factory=list)
@@ -74,6 +79,7 @@ class LearnerServer:
         stats: Counter[str] | None = None,
         events: EventWriter | None = None,
         on_episode_recorded: Callable[[], None] | None = None,
+        batch_steps: bool = True,
     ) -> None:
         self.run_id = run_id
         self.world = world
@@ -88,6 +94,8 @@ class LearnerServer:
         self.stats: Counter[str] = Counter() if stats is None else stats
         self.events = events
         self.on_episode_recorded = on_episode_recorded
+        self.batch_steps = batch_steps
+        self._waiting: list[tuple[bytes, SimSession, Step]] = []  # checked Steps, to answer
         self._context = zmq.Context.instance()
         self.socket = self._context.socket(zmq.ROUTER)
         self.socket.setsockopt(zmq.LINGER, 0)
@@ -111,7 +119,7 @@ class LearnerServer:
         while not (self.director.complete and not self.sessions):
             ready = dict(poller.poll(POLL_MS))
             if self.socket in ready:
-                self._serve_one()
+                self._serve_waiting()
             if self._monitor in ready:
                 self._note_refused_client()
             self._drop_silent_sessions()
@@ -131,11 +139,26 @@ class LearnerServer:
     def write_stats(self, path: Path) -> None:
         path.write_text(json.dumps(dict(sorted(self.stats.items())), indent=2) + "\n")
 
-    # -- one message in, one message out ------------------------------------------------
+    # -- every message in gets one message out ---------------------------------------------
 
-    def _serve_one(self) -> None:
-        frames = self.socket.recv_multipart(copy=True)
+    def _serve_waiting(self) -> None:
+        """Answer the messages waiting, up to one per simulator. The Steps among them are
+        answered together, in one call to the controller: one forward pass for all the
+        simulators (``batch_steps``; off, each message is answered on its own)."""
+        for _ in range(max(1, len(self.sessions)) if self.batch_steps else 1):
+            try:
+                frames = self.socket.recv_multipart(zmq.NOBLOCK)
+            except zmq.Again:
+                break
+            self._take(frames)
+        self._answer_steps()
+
+    def _take(self, frames: list[bytes]) -> None:
+        """Check one message: a simulator's Step waits to be answered with the others; anything
+        else is answered now, after the waiting Steps, so each peer's turns keep their order."""
         self.stats["messages_in"] += 1
+        if any(frames[0] == waiting for waiting, _, _ in self._waiting):
+            self._answer_steps()  # a second message from one peer: its first turn comes first
         if len(frames) != 2:
             # A DEALER sends one frame; the ROUTER puts the sender's identity before what it sent.
             self.stats["errors.malformed"] += 1
@@ -145,12 +168,35 @@ class LearnerServer:
         identity, payload = frames
         self._log("in", identity, payload)
         try:
-            reply = self._handle(identity, decode(payload))
+            message = decode(payload)
+            session = self.sessions.get(identity)
+            if isinstance(message, Step) and session is not None:
+                session.last_seen = time.monotonic()
+                self._check_step(session, message)
+                self._waiting.append((identity, session, message))
+                return
+            self._answer_steps()  # a Hello, Goodbye or Error may change the sessions
+            reply = self._handle(identity, message)
         except ProtocolError as err:
             self.stats[f"errors.{err.code}"] += 1
             reply = err.to_message()
         self._send(identity, reply)
-        if isinstance(reply, Act):
+
+    def _answer_steps(self) -> None:
+        if not self._waiting:
+            return
+        waiting, self._waiting = self._waiting, []
+        # Act first: the controller stores the transitions that end in these Steps, so that an
+        # episode's last transition is in memory before its end may trigger a checkpoint.
+        requests = [ActRequest(session.name, step, np.repeat(ACTING[step.status], step.robots))
+                    for _, session, step in waiting]
+        acted = False
+        for (identity, session, step), actions in zip(waiting, self.controller.actions(requests),
+                                                      strict=True):
+            reply = self._conclude_step(identity, session, step, actions)
+            self._send(identity, reply)
+            acted = acted or isinstance(reply, Act)
+        if acted:
             self.controller.after_reply()
 
     def _send(self, identity: bytes, message) -> None:
@@ -173,14 +219,13 @@ class LearnerServer:
         if isinstance(message, Hello):
             if session is not None:
                 self._abort_session(identity, "said Hello again")
-            for other, known in list(self.sessions.items()):
-                if known.name == message.sim_name:  # a restarted process: its old self is gone
-                    self._abort_session(other, "replaced by a new process of the same name")
+            self._take_over_name(message, now)
             self._joined.add(message.sim_name)
             self._event("joined", sim=message.sim_name, pid=message.pid, envs=message.n_envs)
             self.sessions[identity] = SimSession(
                 name=message.sim_name,
                 n_envs=message.n_envs,
+                pid=message.pid,
                 last_seen=now,
                 episodes=[None] * message.n_envs,
             )
@@ -191,8 +236,6 @@ class LearnerServer:
         if isinstance(message, Goodbye):
             self._abort_session(identity, f"left: {message.reason}")
             return Goodbye(reason="bye")
-        if isinstance(message, Step):
-            return self._handle_step(session, identity, message)
         if isinstance(message, Error):
             # The simulator refused our last Act: a learner bug. Release it; its episodes go
             # back to the director rather than run on from a state we got wrong.
@@ -201,7 +244,18 @@ class LearnerServer:
             return Goodbye(reason=f"learner error: {message.code}")
         raise ProtocolError("out_of_turn", f"a simulator does not send {type(message).__name__}")
 
-    def _handle_step(self, session: SimSession, identity: bytes, step: Step):
+    def _take_over_name(self, hello: Hello, now: float) -> None:
+        """End the session of a dead process whose name a new one takes; refuse a live one's."""
+        for identity, known in list(self.sessions.items()):
+            if known.name != hello.sim_name:
+                continue
+            if known.pid != hello.pid and now - known.last_seen < NAME_REUSE_AFTER_S:
+                raise ProtocolError("bad_field", f"hello.sim_name: {hello.sim_name!r} is the name of "
+                                    f"a live simulator (pid {known.pid}); give each its own --name")
+            self._abort_session(identity, "replaced by a new process of the same name")
+
+    def _check_step(self, session: SimSession, step: Step) -> None:
+        """Refuse a Step out of turn or of the wrong shape before anything acts on it."""
         if step.seq != session.next_seq:
             raise ProtocolError(
                 "out_of_turn", f"step.seq: expected {session.next_seq}, got {step.seq}", step.seq
@@ -214,10 +268,9 @@ class LearnerServer:
             )
         self._check_layout(session, step)
         session.next_seq = step.seq + 1
-        # Act first: the controller stores the transitions that end in this Step, so that an
-        # episode's last transition is in memory before its end may trigger a checkpoint.
-        acting = np.repeat(ACTING[step.status], step.robots)
-        actions = self.controller.actions(session.name, step, acting)
+
+    def _conclude_step(self, identity: bytes, session: SimSession, step: Step, actions: np.ndarray):
+        """Account the Step's rewards and endings, start new episodes: the answer to send."""
         self._account(session, step)
         if len(self._joined) < self.expected_sims:
             # Hold the episodes until every expected simulator is in, so they share the work.

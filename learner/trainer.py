@@ -8,6 +8,7 @@ teaches nothing. A time-out is stored as truncated, not terminated, so bootstrap
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -16,6 +17,7 @@ import numpy as np
 
 from learner.algorithms import Algorithm, Device, make_algorithm
 from learner.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from learner.controller import ActRequest, on_acting_rows
 from learner.records import EpisodeRecord
 from learner.replay import ReplayBuffer
 from protocol.messages import EnvStatus, Step
@@ -80,20 +82,23 @@ class TrainingController:
         self._update_credit = 0.0
         self._losses = LossMeter()
 
-    def actions(self, sim: str, step: Step, acting: np.ndarray) -> np.ndarray:
-        starts = np.concatenate([[0], np.cumsum(step.robots)])
-        self._store(self._pending.get(sim), step, starts)
+    def actions(self, requests: list[ActRequest]) -> list[np.ndarray]:
         space = self.algorithm.space
-        acted = np.zeros((len(step.obs), *space.action_shape), dtype=space.action_dtype)
-        if acting.any():
-            acted[acting] = self.algorithm.act(step.obs[acting], explore=True)
-        self._pending[sim] = Pending(starts, step.status, step.obs, acted, step.alive)
-        acting_envs = int(np.isin(step.status, (EnvStatus.FIRST, EnvStatus.RUNNING)).sum())
-        self.env_ticks += acting_envs
-        self._update_credit += acting_envs * self.updates_per_env_tick
-        wheel = space.to_wheel_deltas(acted)
-        wheel[~acting] = 0.0
-        return wheel
+        starts = [np.concatenate([[0], np.cumsum(r.step.robots)]) for r in requests]
+        for request, first_rows in zip(requests, starts, strict=True):
+            self._store(self._pending.get(request.sim), request.step, first_rows)
+        explore = functools.partial(self.algorithm.act, explore=True)
+        acted = on_acting_rows(requests, explore, space.action_shape, space.action_dtype)
+        wheels = []
+        for (sim, step, acting), first_rows, chosen in zip(requests, starts, acted, strict=True):
+            self._pending[sim] = Pending(first_rows, step.status, step.obs, chosen, step.alive)
+            acting_envs = int(np.isin(step.status, (EnvStatus.FIRST, EnvStatus.RUNNING)).sum())
+            self.env_ticks += acting_envs
+            self._update_credit += acting_envs * self.updates_per_env_tick
+            wheel = space.to_wheel_deltas(chosen)
+            wheel[~acting] = 0.0
+            wheels.append(wheel)
+        return wheels
 
     def after_reply(self) -> None:
         learning_starts = self.algorithm.config.learning_starts

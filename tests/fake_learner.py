@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import time
 
 import zmq
 
@@ -56,7 +57,15 @@ class FakeLearner:
         """Close the ROUTER, as a crashed learner would, and bind a new one on the same port."""
         self.router.close(linger=0)
         self.router = self._router()
-        self.router.bind(f"tcp://127.0.0.1:{self.port}")
+        deadline = time.monotonic() + 5
+        while True:  # libzmq releases the port from its I/O thread, a moment after close()
+            try:
+                self.router.bind(f"tcp://127.0.0.1:{self.port}")
+                return
+            except zmq.ZMQError:
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(0.01)
 
     def finish(self, timeout: float = 20.0) -> tuple[int, str, str]:
         """The simulator's exit status, stdout and stderr once it exits."""

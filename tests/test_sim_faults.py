@@ -10,7 +10,7 @@ import sys
 import time
 
 from learner.records import read_records
-from tests.conftest import ROOT
+from tests.conftest import ROOT, tether
 
 
 def events(run_dir) -> list[dict]:
@@ -39,7 +39,7 @@ def test_a_killed_simulator_is_started_again_and_the_run_completes(tmp_path):
         if launcher.poll() is None:
             os.killpg(launcher.pid, signal.SIGKILL)
     assert launcher.returncode == 0, stderr
-    assert "sim-0 exited with status -9; starting it again (0 restarts left)" in stderr
+    assert "sim-0 exited with status -9; starting it again in 1 s (0 restarts left)" in stderr
     assert sorted(r["episode"] for r in read_records(run_dir)) == [0, 1, 2]
     kinds = [(e["event"], e.get("why", "")) for e in events(run_dir)]
     assert kinds.count(("joined", "")) == 2
@@ -49,3 +49,26 @@ def test_a_killed_simulator_is_started_again_and_the_run_completes(tmp_path):
     assert aborted[0]["why"] == "replaced by a new process of the same name"
     stats = json.loads((run_dir / "stats.json").read_text())
     assert stats["episodes_aborted"] == 1 and stats["episodes_finished"] == 3
+
+
+def test_a_second_live_simulator_of_the_same_name_is_refused(learner_process):
+    process, endpoint, run_dir = learner_process(
+        "episodes.count=1", "episodes.robots=2", "world.max_ticks=600")
+    first = subprocess.Popen([sys.executable, "-m", "sim_server", "--endpoint", endpoint,
+                              "--name", "twin"], cwd=ROOT, stdout=subprocess.DEVNULL,
+                             stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while not events(run_dir):
+            assert time.monotonic() < deadline and first.poll() is None, "the first never joined"
+            time.sleep(0.02)
+        second = tether("sim", "--endpoint", endpoint, "--name", "twin", "--rejoin", "0",
+                        check=False, timeout=60)
+        assert second.returncode == 2
+        assert "'twin' is the name of a live simulator" in second.stderr
+        assert first.wait(timeout=120) == 0, first.stderr.read()  # served on, undisturbed
+    finally:
+        if first.poll() is None:
+            first.kill()
+    assert process.wait(timeout=30) == 0
+    assert [e["event"] for e in events(run_dir)] == ["joined", "left"]

@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 
 from learner.algorithms import make_algorithm
+from learner.controller import ActRequest, PolicyController
+from learner.policies import BaselinePolicy
 from learner.replay import ReplayBuffer
 from learner.trainer import TrainingController, load_trained
 from protocol.messages import OBS_SIZE, EnvStatus, Step
@@ -50,9 +52,13 @@ def make_controller(tmp_path, name="dqn", updates=1.0, **overrides):
     return controller, replay
 
 
+def request(sim, step):
+    return ActRequest(sim, step, np.repeat(np.isin(step.status, (F, R)), step.robots))
+
+
 def feed(controller, sim, step):
-    acting = np.repeat(np.isin(step.status, (F, R)), step.robots)
-    return controller.actions(sim, step, acting)
+    (wheel,) = controller.actions([request(sim, step)])
+    return wheel
 
 
 def test_failed_robots_and_truncation(tmp_path):
@@ -90,6 +96,24 @@ def test_idle_and_done_rows_get_no_wheel_change(tmp_path):
     assert wheel.shape == (3, 2)
     wheel = feed(controller, "a", make_step(1, [D], [3], truncated=[True]))
     assert not wheel.any()
+
+
+def test_steps_of_two_simulators_decided_together_go_to_their_own_rows(tmp_path):
+    controller, replay = make_controller(tmp_path)
+    first = [request("a", make_step(0, [F], [2])), request("b", make_step(0, [F, IDLE], [3, 0]))]
+    wheels = controller.actions(first)
+    assert [w.shape for w in wheels] == [(2, 2), (3, 2)]
+    controller.actions([request("b", make_step(1, [R, IDLE], [3, 0], fill=20.0)),
+                        request("a", make_step(1, [R], [2], fill=10.0))])
+    assert replay.obs[:5, 0].tolist() == [0.0, 1.0, 2.0, 0.0, 1.0]  # b's rows, then a's
+    assert replay.next_obs[:5, 0].tolist() == [20.0, 21.0, 22.0, 10.0, 11.0]
+
+    baseline = PolicyController(BaselinePolicy(0.1))
+    steps = [request("a", make_step(0, [F], [2], fill=0.3)), request("b", make_step(0, [F], [3]))]
+    together = baseline.actions(steps)
+    apart = [baseline.actions([one])[0] for one in steps]
+    for a, b in zip(together, apart, strict=True):
+        np.testing.assert_array_equal(a, b)
 
 
 @pytest.mark.parametrize(("updates", "expected"), [(1.0, 6), (0.5, 3)])

@@ -26,6 +26,9 @@ ENDPOINT_WAIT_S = 60.0
 SIM_EXIT_WAIT_S = 15.0
 STOP_WAIT_S = 5.0
 POLL_S = 0.05
+RESTART_DELAY_S = 1.0
+"""Pause before starting a failed simulator again: no tight loop of crashes, and the learner
+sees its old session fall silent before the new one takes over its name."""
 
 
 class LaunchError(RuntimeError):
@@ -104,16 +107,21 @@ def _supervise(
 ) -> None:
     learner = children["learner"]
     restarts_left = {name: restarts for name in children if name != "learner"}
+    due: dict[str, float] = {}  # failed simulators and when to start them again
     while learner.poll() is None:
         for name, status in [(name, child.poll()) for name, child in children.items()]:
-            if status in (None, 0) or name == "learner":
+            if status in (None, 0) or name == "learner" or name in due:
                 continue
             if restarts_left[name] == 0:
                 raise LaunchError(f"{name} exited with status {status}, and has no restarts left")
             restarts_left[name] -= 1
-            print(f"tether run: {name} exited with status {status}; starting it again "
-                  f"({restarts_left[name]} restarts left)", file=sys.stderr, flush=True)
+            print(f"tether run: {name} exited with status {status}; starting it again in "
+                  f"{RESTART_DELAY_S:.0f} s ({restarts_left[name]} restarts left)",
+                  file=sys.stderr, flush=True)
+            due[name] = time.monotonic() + RESTART_DELAY_S
+        for name in [name for name, at in due.items() if at <= time.monotonic()]:
             children[name] = start_sim(name)
+            del due[name]
         time.sleep(POLL_S)
     if learner.returncode != 0:
         raise LaunchError(f"learner exited with status {learner.returncode}")
