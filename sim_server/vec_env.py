@@ -18,6 +18,7 @@ Status of environment e in the Step that ``apply`` returns:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import compress
 
 import Box2D
 import numpy as np
@@ -111,8 +112,7 @@ class VecEnv:
             stepping[list(layouts)] = False
         if len(rows.robot_env):
             self._drive(rows, act.actions, stepping)
-        live = stepping[rows.envs].tolist()
-        step_worlds([world for world, steps in zip(rows.worlds, live, strict=True) if steps])
+        step_worlds(compress(rows.worlds, stepping[rows.envs].tolist()))
         self._tick += stepping
 
         ended = np.flatnonzero(~stepping & (self._status != IDLE)).tolist()

@@ -17,7 +17,9 @@ cylinder (0.6 m from its centre) while the base turns freely, as SPEC asks.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
+from itertools import repeat
 
 import Box2D
 import numpy as np
@@ -87,11 +89,13 @@ class EpisodeWorld:
         drive.stop(self.controls[robot])
 
 
-def step_worlds(worlds: list[Box2D.b2World]) -> None:
-    """Advance each of these worlds by one control tick."""
+def step_worlds(worlds: Iterable[Box2D.b2World]) -> None:
+    """Advance each of these worlds by one control tick (``b2World.Step`` is the compiled
+    function itself, mapped over them with no Python loop)."""
+    worlds = list(worlds)
     for _ in range(PHYSICS_SUBSTEPS):
-        for world in worlds:
-            world.Step(TICK_S / PHYSICS_SUBSTEPS, VELOCITY_ITERATIONS, POSITION_ITERATIONS)
+        list(map(Box2D.b2World.Step, worlds, repeat(TICK_S / PHYSICS_SUBSTEPS),
+                 repeat(VELOCITY_ITERATIONS), repeat(POSITION_ITERATIONS)))
 
 
 def build_world(layout: Layout) -> EpisodeWorld:
