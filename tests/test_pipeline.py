@@ -76,6 +76,18 @@ def test_replay_verify_catches_a_changed_observation(two_sim_run, tmp_path):
     assert "differs in obs" in result.stdout
 
 
+def test_replay_reads_past_the_bad_frames_a_learner_logged(two_sim_run, tmp_path):
+    source = MessageLogReader(two_sim_run / "messages.tlog")
+    with_garbage = tmp_path / "garbage.tlog"
+    with MessageLogWriter(with_garbage, source.header) as log:
+        log.write("in", b"prober", b"\xc1 not msgpack")  # what a fuzzing peer leaves in the log
+        for record in source:
+            log.write(record.direction, record.peer, record.data)
+    info = json.loads(tether("replay", "info", str(with_garbage)).stdout)
+    assert info["messages"]["Unreadable"] == 1 and len(info["episodes"]) == 6
+    assert json.loads(tether("replay", "verify", str(with_garbage)).stdout)["ok"]
+
+
 def test_replay_info_and_render(two_sim_run, tmp_path):
     info = json.loads(tether("replay", "info", str(two_sim_run / "messages.tlog")).stdout)
     assert len(info["episodes"]) == 6 and all(e["finished"] for e in info["episodes"])

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from protocol.codec import decode, encode
+from protocol.codec import ProtocolError, decode, encode
 from protocol.log import MessageLogReader
 from protocol.messages import Act, EnvStatus, Hello, Step, Welcome
 from protocol.world import EpisodeSpec
@@ -56,16 +56,25 @@ class VerifyReport:
                 "mismatches": self.mismatches[:MAX_REPORTED_MISMATCHES]}
 
 
+@dataclass(frozen=True)
+class Unreadable:
+    """A logged frame the codec refuses: a learner's log keeps the bad messages it answered."""
+
+    code: str
+
+
 def conversations(path: Path) -> dict[str, list[tuple[bool, bytes, object]]]:
-    """Each simulator's messages in order: (sent by the simulator?, raw bytes, message)."""
+    """Each peer's messages in order: (sent by the simulator?, raw bytes, message or Unreadable)."""
     reader = MessageLogReader(path)
     sim_direction = "out" if reader.header.get("role") == "sim" else "in"
     talks: dict[str, list[tuple[bool, bytes, object]]] = {}
     for record in reader:
         peer = record.peer.hex() if isinstance(record.peer, bytes) else str(record.peer)
-        talks.setdefault(peer, []).append(
-            (record.direction == sim_direction, record.data, decode(record.data))
-        )
+        try:
+            message = decode(record.data)
+        except ProtocolError as err:
+            message = Unreadable(err.code)
+        talks.setdefault(peer, []).append((record.direction == sim_direction, record.data, message))
     return talks
 
 
