@@ -4,7 +4,15 @@ from __future__ import annotations
 
 import sys
 
-from bench import fuzz_bench, protocol_bench, sim_bench, training_bench, update_bench
+from bench import (
+    checkpoint_bench,
+    fuzz_bench,
+    protocol_bench,
+    scaling_bench,
+    sim_bench,
+    training_bench,
+    update_bench,
+)
 
 FUZZ_SHORT = ["--messages", "5000"]
 """The fuzz bench's short form; `python -m bench.fuzz_bench` alone sends 100,000."""
@@ -13,7 +21,8 @@ FUZZ_SHORT = ["--messages", "5000"]
 def main() -> None:
     quick = ["--quick"] if "--quick" in sys.argv[1:] else []
     for bench, args in ((sim_bench, quick), (protocol_bench, quick), (update_bench, quick),
-                        (training_bench, quick), (fuzz_bench, [*FUZZ_SHORT, *quick])):
+                        (training_bench, quick), (scaling_bench, quick), (checkpoint_bench, quick),
+                        (fuzz_bench, [*FUZZ_SHORT, *quick])):
         print(f"\n== {bench.__name__} ==", flush=True)
         bench.main(args)
 
