@@ -53,7 +53,8 @@ def add_drive(world: Box2D.b2World, robot: Box2D.b2Body) -> Box2D.b2Body:
 def change_wheels(wheels_cm_s: np.ndarray, deltas_cm_s: np.ndarray, alive: np.ndarray) -> None:
     """Add the (R, 2) wheel-speed changes, clamp to ± the wheel limit; dead robots stay at 0."""
     np.add(wheels_cm_s, deltas_cm_s, out=wheels_cm_s)
-    np.clip(wheels_cm_s, -WHEEL_SPEED_MAX_CM_S, WHEEL_SPEED_MAX_CM_S, out=wheels_cm_s)
+    np.maximum(wheels_cm_s, -WHEEL_SPEED_MAX_CM_S, out=wheels_cm_s)  # np.clip's Python layer
+    np.minimum(wheels_cm_s, WHEEL_SPEED_MAX_CM_S, out=wheels_cm_s)  # costs more than both
     wheels_cm_s[~alive] = 0.0
 
 

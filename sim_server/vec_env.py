@@ -115,7 +115,7 @@ class VecEnv:
         step_worlds(compress(rows.worlds, stepping[rows.envs].tolist()))
         self._tick += stepping
 
-        ended = np.flatnonzero(~stepping & (self._status != IDLE)).tolist()
+        ended = (~stepping & (self._status != IDLE)).nonzero()[0].tolist()
         for env in ended:
             self._episodes[env] = None
         if ended:
@@ -160,7 +160,7 @@ class VecEnv:
         envs that are not stepped get commands too; their worlds are about to be dropped."""
         drive.change_wheels(rows.wheels, actions, rows.alive)
         due = rows.fail_tick == self._tick[rows.robot_env]
-        for row in np.flatnonzero(due).tolist():
+        for row in due.nonzero()[0].tolist():
             env = int(rows.robot_env[row])
             if stepping[env] and rows.alive[row]:
                 self._episodes[env].fail(int(rows.robot_index[row]))
