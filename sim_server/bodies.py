@@ -51,10 +51,11 @@ class PoseReader:
 
     def read(self) -> np.ndarray:
         """(len(bodies), 3) float64 x, y (m) and angle (rad, unwrapped) of each body."""
-        poses = np.empty((len(self._bodies), 3))
-        poses[:, 0] = list(map(_X, self._positions))
-        poses[:, 1] = list(map(_Y, self._positions))
-        poses[:, 2] = list(map(_ANGLE, self._bodies))
+        count = len(self._bodies)
+        poses = np.empty((count, 3))
+        poses[:, 0] = np.fromiter(map(_X, self._positions), float, count)
+        poses[:, 1] = np.fromiter(map(_Y, self._positions), float, count)
+        poses[:, 2] = np.fromiter(map(_ANGLE, self._bodies), float, count)
         return poses
 
 

@@ -17,8 +17,6 @@ WHEELS = slice(2, 4)
 CYLINDER_DISTANCE, CYLINDER_ANGLE = 4, 5
 CYLINDER_GOAL_DISTANCE = 6
 PROXIMITY = slice(7, 7 + SENSOR_COUNT)
-_DISTANCE_ROWS = [GOAL_DISTANCE, CYLINDER_DISTANCE, CYLINDER_GOAL_DISTANCE]
-_ANGLE_ROWS = [GOAL_ANGLE, CYLINDER_ANGLE]
 if PROXIMITY.stop != OBS_SIZE:
     raise ImportError(f"observation layout has {PROXIMITY.stop} values, protocol says {OBS_SIZE}")
 
@@ -35,10 +33,12 @@ def observe(robot_pose: np.ndarray, wheels_cm_s: np.ndarray, cylinder_xy: np.nda
     np.subtract(goal_xy, xy, out=vectors[0])
     np.subtract(cylinder_xy, xy, out=vectors[1])
     np.subtract(goal_xy, cylinder_xy, out=vectors[2])
-    # the first 7 values are filled as rows (contiguous writes), then copied in at once
+    # the first 7 values are filled as rows (contiguous writes, one by one: a fancy-indexed
+    # store costs more than three plain ones), then copied in at once
     head = np.empty((PROXIMITY.start, len(xy)))
-    head[_DISTANCE_ROWS] = length(vectors)
-    head[_ANGLE_ROWS] = bearing(vectors[:2, :, 0], vectors[:2, :, 1], robot_pose[:, 2])
+    head[GOAL_DISTANCE], head[CYLINDER_DISTANCE], head[CYLINDER_GOAL_DISTANCE] = length(vectors)
+    head[GOAL_ANGLE], head[CYLINDER_ANGLE] = bearing(vectors[:2, :, 0], vectors[:2, :, 1],
+                                                     robot_pose[:, 2])
     head[WHEELS] = wheels_cm_s.T
     obs = np.empty((len(xy), OBS_SIZE), dtype=np.float32)
     obs[:, : PROXIMITY.start] = head.T
