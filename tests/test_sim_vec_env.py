@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import fields
 
 import numpy as np
@@ -13,9 +14,17 @@ from learner.policies import BaselinePolicy
 from protocol.codec import decode, encode
 from protocol.messages import OBS_SIZE, Act, EnvStatus, Step
 from protocol.world import EpisodeSpec, WorldSettings
+from sim_server.geometry import wrap_angle
 from sim_server.layout import NEVER, make_layout
-from sim_server.observe import CYLINDER_DISTANCE, CYLINDER_GOAL_DISTANCE, GOAL_DISTANCE, WHEELS
+from sim_server.observe import (
+    CYLINDER_DISTANCE,
+    CYLINDER_GOAL_DISTANCE,
+    GOAL_DISTANCE,
+    PROXIMITY,
+    WHEELS,
+)
 from sim_server.physics import ATTACH_RADIUS_M
+from sim_server.sensing import ProximitySensors, scene_of, sensor_model
 from sim_server.vec_env import BadAct, VecEnv
 
 IDLE, FIRST, RUNNING, DONE = EnvStatus.IDLE, EnvStatus.FIRST, EnvStatus.RUNNING, EnvStatus.DONE
@@ -146,21 +155,24 @@ def test_resetting_one_env_leaves_the_others_untouched():
             assert np.array_equal(a.cylinder[env], b.cylinder[env])
 
 
-def random_run(n_ticks: int) -> list[Step]:
+def random_steps(envs: VecEnv, n_ticks: int) -> Iterator[Step]:
     """Mixed scenarios, failures and restarts at pseudo-random moments, random actions."""
-    envs = VecEnv(4, WorldSettings(max_ticks=60))
     rng = np.random.default_rng(5)
     scenarios = [{"scenario": "open"}, {"scenario": "cylinders", "obstacles": 4},
                  {"scenario": "gate", "gate_opening_m": 4.0}]
-    steps = [envs.initial()]
+    step = envs.initial()
+    yield step
     for tick in range(n_ticks):
-        step = steps[-1]
         resets = [EpisodeSpec(env=e, seed=1000 * tick + e, robots=int(rng.integers(1, 9)),
                               failure_max_fraction=0.75, **scenarios[(tick + e) % 3])
                   for e in range(4) if step.status[e] in (IDLE, DONE) or rng.random() < 0.01]
         actions = rng.uniform(-0.1, 0.1, (len(step.obs), 2)).astype(np.float32)
-        steps.append(advance(envs, step, *resets, actions=actions))
-    return steps
+        step = advance(envs, step, *resets, actions=actions)
+        yield step
+
+
+def random_run(n_ticks: int) -> list[Step]:
+    return list(random_steps(VecEnv(4, WorldSettings(max_ticks=60)), n_ticks))
 
 
 def test_same_acts_give_identical_steps():
@@ -174,6 +186,29 @@ def test_same_acts_give_identical_steps():
             else:
                 assert x == y
         assert encode(a) == encode(b)
+
+
+def fresh_read(envs: VecEnv, step: Step) -> tuple[np.ndarray, np.ndarray]:
+    """Robot poses and readings of ``step``'s worlds read afresh, with none of the VecEnv's kept
+    state: through Box2D's own properties and newly configured sensors."""
+    worlds = [envs.episode(env) for env in np.flatnonzero(step.robots).tolist()]
+    bodies = [robot for w in worlds for robot in w.robots] + [w.cylinder for w in worlds]
+    poses = np.array([(b.position.x, b.position.y, b.angle) for b in bodies]).reshape(-1, 3)
+    poses[:, 2] = wrap_angle(poses[:, 2])
+    sensors = ProximitySensors(sensor_model(envs.settings))
+    sensors.configure(scene_of(worlds))
+    robots = len(step.obs)
+    return poses[:robots], sensors.read(poses[:robots], poses[:, :2])
+
+
+def test_kept_state_reads_the_worlds_as_a_fresh_read_does():
+    """The hot path keeps Box2D pointers and work arrays from tick to tick (sim_server.bodies,
+    sim_server.sensing); every Step must still be what the worlds give when read from scratch."""
+    envs = VecEnv(4, WorldSettings(max_ticks=60))
+    for step in random_steps(envs, 100):
+        pose, proximity = fresh_read(envs, step)
+        assert step.robot_pose.tobytes() == pose.astype(np.float32).tobytes()
+        assert step.obs[:, PROXIMITY].tobytes() == proximity.tobytes()
 
 
 def early_failure() -> tuple[EpisodeSpec, np.ndarray]:
