@@ -6,7 +6,9 @@ of this process (``time.process_time``), so other load on the machine does not c
 them; wall-clock rates are shown beside them. Each figure is the median of the repetitions.
 
 Ratio baselines, measured in the same run: the E = 1 rate, and the sensing pass alone against
-the same rays cast one by one through ``b2World.RayCast`` with a Python callback.
+the same rays cast one by one through ``b2World.RayCast`` with a Python callback. Last, where
+a tick at the target size goes: the CPU time of its Box2D calls and of sensing, timed inside
+``apply``, and the rest (numpy and Python: drive, observations, rewards, the Step).
 
     python -m bench.sim_bench            # ~20 s
     python -m bench.sim_bench --quick    # ~6 s
@@ -15,15 +17,18 @@ the same rays cast one by one through ``b2World.RayCast`` with a Python callback
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import statistics
 import time
+from unittest import mock
 
 import Box2D
 import numpy as np
 
 from protocol.messages import Act
 from protocol.world import EpisodeSpec, WorldSettings
+from sim_server import drive, vec_env
 from sim_server.bodies import PoseReader
 from sim_server.physics import ROBOT_RADIUS_M
 from sim_server.sensing import SENSOR_ANGLES_RAD, ProximitySensors, scene_of, sensor_model
@@ -36,6 +41,13 @@ ROBOT_COUNTS = (2, 4, 8, 10)
 TARGET_E, TARGET_ROBOTS = 64, 4
 TARGET_RATE = 200_000
 """Robot-ticks per CPU second wanted at E = 64, 4 robots (the issue's target)."""
+TICK_PARTS = {
+    "Box2D step": (vec_env, "step_worlds"),
+    "Box2D pose reads": (PoseReader, "read"),
+    "Box2D velocity writes": (drive, "set_velocities"),
+    "sensing": (ProximitySensors, "read"),
+}
+"""The parts of a tick timed apart, and the function each one is."""
 
 
 def started(n_envs: int, robots: int) -> tuple[VecEnv, object]:
@@ -120,6 +132,32 @@ def sensing_costs(n_envs: int, robots: int, repeats: int) -> dict[str, float]:
     return {**timings, "max_difference": agreement}
 
 
+def tick_parts(n_envs: int, robots: int, ticks: int) -> dict[str, float]:
+    """CPU µs per tick of ``apply`` ("tick") and of each of ``TICK_PARTS``, timed in place: each
+    part's function is wrapped in a timer for the run."""
+    envs, step = started(n_envs, robots)
+    actions = np.random.default_rng(0).uniform(-0.1, 0.1, (ticks, n_envs * robots, 2)).astype(np.float32)
+    spent = dict.fromkeys(TICK_PARTS, 0.0)
+
+    def timed(part, function):
+        def run(*args, **kwargs):
+            start = time.process_time()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                spent[part] += time.process_time() - start
+        return run
+
+    with contextlib.ExitStack() as patches:
+        for part, (owner, name) in TICK_PARTS.items():
+            patches.enter_context(mock.patch.object(owner, name, timed(part, getattr(owner, name))))
+        start = time.process_time()
+        for tick in range(ticks):
+            step = envs.apply(Act(seq=step.seq, actions=actions[tick]))
+        spent["tick"] = time.process_time() - start
+    return {part: seconds / ticks * 1e6 for part, seconds in spent.items()}
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer ticks and repetitions")
@@ -146,6 +184,12 @@ def main(argv: list[str] | None = None) -> None:
           f"{costs['numpy']:.2f} µs/robot, Box2D RayCast callbacks {costs['box2d']:.2f} µs/robot "
           f"({costs['box2d'] / costs['numpy']:.0f}x); readings agree to "
           f"{costs['max_difference']:.1e}")
+
+    parts = tick_parts(TARGET_E, TARGET_ROBOTS, 300 if args.quick else 1000)
+    rest = parts["tick"] - sum(parts[part] for part in TICK_PARTS)
+    print(f"one tick, E={TARGET_E}, {TARGET_ROBOTS} robots: {parts['tick']:,.0f} µs: "
+          + ", ".join(f"{part} {parts[part]:,.0f}" for part in TICK_PARTS)
+          + f", the rest {rest:,.0f}")
 
 
 if __name__ == "__main__":
