@@ -168,10 +168,12 @@ class ProximitySensors:
         self._box_sin = np.sin(box[..., 4])
         rays = (SENSOR_COUNT, robots)
         self._ray_cos, self._ray_sin = _spread(_COS_COLUMN, rays), _spread(_SIN_COLUMN, rays)
-        self._inner_x, self._inner_y = np.full(rays, _ARENA_INNER_X_M), np.full(rays, _ARENA_INNER_Y_M)
+        self._inner_x = np.full(rays, _ARENA_INNER_X_M)
+        self._inner_y = np.full(rays, _ARENA_INNER_Y_M)
         self._heading_cos, self._heading_sin = np.empty(rays), np.empty(rays)
         self._ray_x, self._ray_y, self._to_x, self._to_y = (np.empty(rays) for _ in range(4))
-        self._disc_cos, self._disc_sin = _spread(_COS32[..., None], discs), _spread(_SIN32[..., None], discs)
+        self._disc_cos = _spread(_COS32[..., None], discs)
+        self._disc_sin = _spread(_SIN32[..., None], discs)
         self._ahead, self._left, self._along, self._off = (np.empty(discs, np.float32) for _ in range(4))
 
     def read(self, robot_pose: np.ndarray, moving_xy: np.ndarray) -> np.ndarray:

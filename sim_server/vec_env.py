@@ -66,7 +66,7 @@ class _Rows:
     alive: np.ndarray  # (R,) bool
     fail_tick: np.ndarray  # (R,) int64
     worlds: list[Box2D.b2World]  # (L,)
-    moving: PoseReader  # (R + L,) bodies: every robot (row order), then every cylinder
+    moving: PoseReader  # poses of every robot (row order), then every cylinder: (R + L, 3)
     controls: list[object]  # (R,) handles of the drive control bodies
     heading: np.ndarray  # (R,) float64 last read robot headings, rad
 
