@@ -1,4 +1,4 @@
-# DDPG, throughput mode (not yet run: see docs/results.md): 16 environments per simulator and one learning update per 16
+# DDPG, throughput mode (results in docs/results.md): 16 environments per simulator and one learning update per 16
 # environment ticks (paper mode: one per tick). DDPG's exploration noise has no schedule, so
 # nothing else changes; the trade-off is fewer updates per collected transition.
 name: ddpg-throughput
