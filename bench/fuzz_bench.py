@@ -44,6 +44,7 @@ from tests.fuzz_strategies import (
     bad_for_simulator,
     make_step,
     oversized,
+    overwhelm,
 )
 
 WAIT_MS = 10_000
@@ -171,25 +172,12 @@ def fuzz_learner(endpoint: str, messages: int) -> Tally:
         for _ in range(2):  # counted, not timed: their cost is moving 64 MiB
             stranger.send(oversized().frames[0], copy=False)
             tally.check(oversized(), receive(stranger), 0.0)
-        overwhelm(endpoint)
+        if not overwhelm(endpoint, WAIT_MS):
+            raise RuntimeError("the learner kept a connection that sent an oversized frame")
         peers.valid_round_trip()  # still serving
     finally:
         peers.close()
     return tally
-
-
-def overwhelm(endpoint: str) -> None:
-    """A frame over the transport limit: libzmq hangs up on the sender, unanswered."""
-    dealer = zmq.Context.instance().socket(zmq.DEALER)
-    dealer.setsockopt(zmq.LINGER, 0)
-    monitor = dealer.get_monitor_socket(zmq.EVENT_DISCONNECTED)
-    dealer.connect(endpoint)
-    dealer.send(b"\0" * (TRANSPORT_LIMIT_BYTES + 1), copy=False)
-    if not monitor.poll(WAIT_MS):
-        raise RuntimeError("the learner kept a connection that sent an oversized frame")
-    dealer.disable_monitor()
-    monitor.close(linger=0)
-    dealer.close(linger=0)
 
 
 def start_learner(run_dir: Path) -> tuple[subprocess.Popen, str]:

@@ -21,9 +21,18 @@ from dataclasses import dataclass
 
 import msgpack
 import numpy as np
+import zmq
 from hypothesis import strategies as st
 
-from protocol.codec import MAX_MESSAGE_BYTES, MAX_SEQ, MAX_STR_LEN, ProtocolError, decode, encode
+from protocol.codec import (
+    MAX_MESSAGE_BYTES,
+    MAX_SEQ,
+    MAX_STR_LEN,
+    TRANSPORT_LIMIT_BYTES,
+    ProtocolError,
+    decode,
+    encode,
+)
 from protocol.messages import ERROR_CODES, OBS_SIZE, Act, EnvStatus, Error, Goodbye, Hello, Step, Welcome
 from protocol.world import EpisodeSpec, WorldSettings
 from sim_server.physics import MAX_ATTACHED_ROBOTS
@@ -521,3 +530,18 @@ def bad_for_learner(view: LearnerView) -> st.SearchStrategy[BadMessage]:
 
 def bad_for_simulator(view: SimView) -> st.SearchStrategy[BadMessage]:
     return st.one_of(spoilt(), truncated(), random_bytes, several_frames, wrong_for_simulator(view))
+
+
+def overwhelm(endpoint: str, wait_ms: int) -> bool:
+    """Send a frame over the transport limit, which libzmq drops with the connection, unanswered;
+    returns whether the receiver hung up within ``wait_ms``."""
+    dealer = zmq.Context.instance().socket(zmq.DEALER)
+    dealer.setsockopt(zmq.LINGER, 0)
+    monitor = dealer.get_monitor_socket(zmq.EVENT_DISCONNECTED)
+    dealer.connect(endpoint)
+    dealer.send(b"\0" * (TRANSPORT_LIMIT_BYTES + 1), copy=False)
+    hung_up = bool(monitor.poll(wait_ms))
+    dealer.disable_monitor()
+    monitor.close(linger=0)
+    dealer.close(linger=0)
+    return hung_up

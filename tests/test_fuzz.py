@@ -35,6 +35,7 @@ from tests.fuzz_strategies import (
     bad_for_learner,
     bad_for_simulator,
     oversized,
+    overwhelm,
     random_bytes,
     spoilt,
     truncated,
@@ -101,19 +102,6 @@ def fuzz_learner(peers: list[Peer], examples: int) -> int:
     return sent
 
 
-def overwhelm(endpoint: str) -> None:
-    """Send a frame over the transport limit: libzmq drops the connection unanswered."""
-    dealer = zmq.Context.instance().socket(zmq.DEALER)
-    dealer.setsockopt(zmq.LINGER, 0)
-    monitor = dealer.get_monitor_socket(zmq.EVENT_DISCONNECTED)
-    dealer.connect(endpoint)
-    dealer.send(b"\0" * (TRANSPORT_LIMIT_BYTES + 1), copy=False)
-    assert monitor.poll(WAIT_MS), "the learner kept a connection that sent an oversized frame"
-    dealer.disable_monitor()
-    monitor.close(linger=0)
-    dealer.close(linger=0)
-
-
 def test_the_codec_refuses_every_spoilt_truncated_or_random_frame():
     @fuzzing(600)
     @given(st.one_of(spoilt(), truncated(), random_bytes))
@@ -160,7 +148,7 @@ def test_a_fuzzed_training_run_ends_bit_for_bit_as_one_without(learner_process, 
     strangers = [Peer(endpoint), Peer(endpoint)]  # they never say Hello
     sent += fuzz_learner([idle, *strangers], 300)
     strangers[0].refused(oversized())
-    overwhelm(endpoint)
+    assert overwhelm(endpoint, WAIT_MS), "the learner kept a connection that sent an oversized frame"
     strangers[1].refused(oversized(extra=TRANSPORT_LIMIT_BYTES // 2))  # still serving
     sent += 2
     assert isinstance(idle.ask(Goodbye(reason="fuzzed")), Goodbye)
