@@ -10,6 +10,10 @@ axis may have any length), and check its values: floats finite, bools 0 or 1. Th
 every array of every message, and numpy's per-call overhead (~2 us here) dwarfs the work for
 arrays of a few rows, so the value checks look at the bytes first and call numpy only when the
 bytes cannot decide, and the functions are kept flat.
+
+A message's codec reads its arrays through ``ArrayField``: each field's dtype, row size and
+value check are worked out once, so a well-formed array costs a few comparisons and one numpy
+call; anything else goes to ``pack_array``/``unpack_array``, which word every refusal.
 """
 
 from __future__ import annotations
@@ -89,6 +93,62 @@ def unpack_array(obj: Any, name: str, code: str, shape: Shape) -> np.ndarray:
     return np.ndarray(got, dtype, data)
 
 
+class ArrayField:
+    """One array field of a message: wire dtype ``code``, and ``width`` values per row for a 2-D
+    array (0 for a 1-D one; no message has more axes).
+
+    ``unpack`` and ``pack`` accept exactly what ``unpack_array`` and ``pack_array`` accept and
+    return the same, in fewer steps: the dtype, row size and value check are worked out once,
+    and a well-formed array is recognised by a few comparisons. Anything else goes to those
+    functions, so that a refusal is theirs, word for word.
+    """
+
+    __slots__ = ("label", "code", "width", "tail", "dtype", "row_bytes", "values_ok")
+
+    def __init__(self, label: str, code: str, width: int = 0) -> None:
+        self.label, self.code, self.width = label, code, width
+        self.tail = (width,) if width else ()
+        self.dtype = DTYPES[code]
+        self.row_bytes = self.dtype.itemsize * (width or 1)
+        self.values_ok = _VALUES_OK.get(code, _any_values)
+
+    def shape(self, rows: int | None) -> Shape:
+        """The shape this field must have, ``rows`` long (any length if None)."""
+        return (rows, *self.tail)
+
+    def unpack(self, obj: Any, rows: int | None = None) -> np.ndarray:
+        """The read-only array that wire map ``obj`` holds, ``rows`` long (any length if None).
+
+        A header equal to the expected one can still hide a float or bool dimension (``4.0 ==
+        4``, ``True == 1``), so the dimensions' types are tested too.
+        """
+        if type(obj) is dict and len(obj) == 3:
+            data, dims = obj.get("data"), obj.get("shape")
+            if type(data) is bytes and obj.get("dtype") == self.code:
+                n = len(data) // self.row_bytes if rows is None else rows
+                width = self.width
+                if width:
+                    ok = dims == [n, width] and type(dims[0]) is int and type(dims[1]) is int
+                else:
+                    ok = dims == [n] and type(dims[0]) is int
+                if ok and len(data) == n * self.row_bytes and self.values_ok(data):
+                    if width:
+                        return np.ndarray((n, width), self.dtype, data)
+                    return np.frombuffer(data, self.dtype)
+        return unpack_array(obj, self.label, self.code, self.shape(rows))
+
+    def pack(self, a: Any, rows: int | None = None) -> dict[str, Any]:
+        """The wire map of ndarray ``a``, ``rows`` long (any length if None)."""
+        if type(a) is np.ndarray and a.dtype is self.dtype:
+            shape = a.shape
+            n = shape[0] if rows is None and shape else rows
+            if shape == ((n, self.width) if self.width else (n,)):
+                data = a.tobytes()
+                if self.values_ok(data):
+                    return {"dtype": self.code, "shape": shape, "data": data}
+        return pack_array(a, self.label, self.code, self.shape(rows))
+
+
 def _shape_fits(got: tuple[int, ...], want: Shape) -> bool:
     return len(got) == len(want) and all(w in (None, g) for g, w in zip(got, want, strict=True))
 
@@ -105,8 +165,17 @@ def _check_values(data: bytes, dtype: np.dtype, name: str) -> None:
         flat = np.frombuffer(data, _F4)
         index = int(np.flatnonzero(~np.isfinite(flat))[0])
         raise ArrayError(f"{name}: value {flat[index]} at flat index {index} is not finite")
-    if dtype is _B1 and data.translate(None, _BOOL_BYTES):
+    if dtype is _B1 and not _bools_ok(data):
         raise ArrayError(f"{name}: bool bytes must be 0 or 1")
+
+
+def _bools_ok(data: bytes) -> bool:
+    return not data.translate(None, _BOOL_BYTES)
+
+
+def _any_values(data: bytes) -> bool:
+    """Integer dtypes: every byte pattern is a value (ranges are the message's business)."""
+    return True
 
 
 def _all_finite_f4(data: bytes) -> bool:
@@ -120,6 +189,10 @@ def _all_finite_f4(data: bytes) -> bool:
         if 0x7F not in high and 0xFF not in high:
             return True
     return bool(np.isfinite(np.frombuffer(data, _F4)).all())
+
+
+_VALUES_OK = {"<f4": _all_finite_f4, "|b1": _bools_ok}
+"""``ArrayField``'s value check by dtype code: the same tests as ``_check_values``."""
 
 
 def describe(value: Any) -> str:

@@ -11,14 +11,13 @@ same checks, so what one side sends the other side accepts. See docs/protocol.md
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from itertools import compress
-from typing import Any
+from typing import Any, TypeVar
 
 import msgpack
-import numpy as np
 
-from protocol.arrays import ArrayError, Shape, describe, pack_array, unpack_array
+from protocol.arrays import ArrayError, ArrayField, describe
 from protocol.messages import (
     ERROR_CODES,
     OBS_SIZE,
@@ -46,45 +45,47 @@ MAX_STR_LEN = 4096
 MAX_ENVS = 65536
 """Most environments in one simulator process (``EpisodeSpec.env`` < 65536)."""
 MAX_SEQ = 2**63 - 1
+T = TypeVar("T")
 _MAX_MAP_LEN = 32
 """Widest map on the wire is a Step's envelope, 19 keys."""
 
 _STATUS_BYTES = bytes(EnvStatus)
 _IDLE_MASK = bytes(1 if s == EnvStatus.IDLE else 0 for s in range(256))
 """``bytes.translate`` table: status byte -> 1 where the env is idle."""
+_NO_SIGN_BIT = bytes(range(0x80))
+"""``bytes.translate`` delete table: of little-endian int32 high bytes, it leaves the negatives'."""
 
-# A Step's arrays: (field, label, dtype code, shape after the first axis). Per-env arrays have
-# one row per environment; per-row arrays are concatenated over the environments, and their
-# first axis is the sum of the named per-env count array.
-_ENV_ARRAYS = tuple(
-    (name, f"step.{name}", code, tail)
-    for name, code, tail in (
-        ("status", "|u1", ()),
-        ("robots", "<i4", ()),
-        ("tick", "<i4", ()),
-        ("terminated", "|b1", ()),
-        ("truncated", "|b1", ()),
-        ("success", "|b1", ()),
-        ("goal", "<f4", (2,)),
-        ("cylinder", "<f4", (3,)),
-        ("obstacle_counts", "<i4", ()),
-        ("wall_counts", "<i4", ()),
+# A Step's arrays, in wire order. Per-env arrays have one row per environment; per-row arrays
+# are concatenated over the environments, and their first axis is the sum of the named per-env
+# count array.
+_STATUS = ArrayField("step.status", "|u1")
+_ENV_FIELDS = tuple(
+    (name, ArrayField(f"step.{name}", code, width))
+    for name, code, width in (
+        ("robots", "<i4", 0),
+        ("tick", "<i4", 0),
+        ("terminated", "|b1", 0),
+        ("truncated", "|b1", 0),
+        ("success", "|b1", 0),
+        ("goal", "<f4", 2),
+        ("cylinder", "<f4", 3),
+        ("obstacle_counts", "<i4", 0),
+        ("wall_counts", "<i4", 0),
     )
 )
-_ROW_ARRAYS = tuple(
-    (name, f"step.{name}", code, count, tail)
-    for name, code, count, tail in (
-        ("obs", "<f4", "robots", (OBS_SIZE,)),
-        ("reward", "<f4", "robots", ()),
-        ("alive", "|b1", "robots", ()),
-        ("robot_pose", "<f4", "robots", (3,)),
-        ("obstacles", "<f4", "obstacle_counts", (3,)),
-        ("walls", "<f4", "wall_counts", (5,)),
+_ROW_FIELDS = tuple(
+    (name, ArrayField(f"step.{name}", code, width), count)
+    for name, code, count, width in (
+        ("obs", "<f4", "robots", OBS_SIZE),
+        ("reward", "<f4", "robots", 0),
+        ("alive", "|b1", "robots", 0),
+        ("robot_pose", "<f4", "robots", 3),
+        ("obstacles", "<f4", "obstacle_counts", 3),
+        ("walls", "<f4", "wall_counts", 5),
     )
 )
-_COUNTS = ("robots", "obstacle_counts", "wall_counts")
-_NON_NEGATIVE = ("tick", *_COUNTS)
-_ACTIONS_SHAPE = (None, 2)
+_NON_NEGATIVE = ("tick", "robots", "obstacle_counts", "wall_counts")
+_ACTIONS = ArrayField("act.actions", "<f4", 2)
 
 
 class ProtocolError(Exception):
@@ -229,47 +230,64 @@ def _str(value: Any, name: str) -> str:
 # --- arrays --------------------------------------------------------------------------------
 
 
-def _step_arrays(get: Callable[[str, str, str, Shape], np.ndarray]) -> dict[str, np.ndarray]:
-    """A Step's arrays, each fetched by ``get(field, label, dtype code, shape)``, which checks it.
+def _step_fields(
+    wire: Mapping[str, Any], arrays: Mapping[str, Any]
+) -> Iterator[tuple[str, ArrayField, int | None]]:
+    """A Step's array fields in wire order, each with the rows it must have (None: any).
 
-    The one place that knows how a Step's shapes hang together, for both directions: the
-    status array gives the number of envs E, and the per-env counts, once their values are
-    checked, give the rows of the per-robot, obstacle and wall arrays.
+    The one place that knows how a Step's shapes hang together, for both directions: before
+    the caller takes the next field, it has checked this one's wire map in ``wire`` (the frame's
+    body) and its array in ``arrays``. The status array gives the number of envs E, and the
+    per-env counts, once their values are checked, give the rows of the per-robot, obstacle and
+    wall arrays. (A generator, not a callback: resuming one costs a third of a call.)
     """
-    arrays = {"status": get("status", "step.status", "|u1", (None,))}
-    envs = len(arrays["status"])
-    for name, label, code, tail in _ENV_ARRAYS[1:]:
-        arrays[name] = get(name, label, code, (envs, *tail))
-    rows = _check_env_values(arrays)
-    for name, label, code, count, tail in _ROW_ARRAYS:
-        arrays[name] = get(name, label, code, (rows[count], *tail))
-    return arrays
+    yield "status", _STATUS, None
+    envs = len(wire["status"]["data"])
+    for name, field in _ENV_FIELDS:
+        yield name, field, envs
+    rows = _check_env_values(wire, arrays)
+    for name, field, count in _ROW_FIELDS:
+        yield name, field, rows[count]
 
 
-def _check_env_values(arrays: Mapping[str, np.ndarray]) -> dict[str, int]:
+def _check_env_values(wire: Mapping[str, Any], arrays: Mapping[str, Any]) -> dict[str, int]:
     """Check status and count values; return each count array's sum (the rows it announces).
 
-    Per-env arrays hold a few to a few dozen values, so they are checked as bytes and Python
-    lists: a single numpy reduction (~2 us) costs more than all of this at that size.
+    Per-env arrays hold a few to a few dozen values, where one numpy reduction (~2 us) costs
+    more than bytes methods and Python lists. Python's ``min`` over 4 x 64 counts took 8 us,
+    though, so a negative is found by one scan for a sign bit in the high bytes of the wire's
+    little-endian int32s; values are read (``tolist``, any byte order) only where needed.
     """
-    status = arrays["status"].tobytes()
+    status = wire["status"]["data"]
     if status.translate(None, _STATUS_BYTES):
         bad = next(i for i, s in enumerate(status) if s not in _STATUS_BYTES)
         raise ProtocolError("bad_field", f"step.status[{bad}]: {status[bad]} is no EnvStatus")
-    ints = {name: arrays[name].tolist() for name in _NON_NEGATIVE}
-    for name, values in ints.items():
-        if values and min(values) < 0:
-            bad = values.index(min(values))
-            raise ProtocolError("bad_field", f"step.{name}[{bad}]: {values[bad]} is negative")
-    robots = ints["robots"]
-    if robots and max(robots) > MAX_ROBOTS_PER_ENV:
+    counts = (wire["tick"]["data"] + wire["robots"]["data"] + wire["obstacle_counts"]["data"]
+              + wire["wall_counts"]["data"])
+    if counts[3::4].translate(None, _NO_SIGN_BIT):
+        _refuse_negative(arrays)
+    robots = arrays["robots"].tolist()
+    if status and max(robots) > MAX_ROBOTS_PER_ENV:
         bad = robots.index(max(robots))
         raise ProtocolError(
             "bad_field", f"step.robots[{bad}]: {robots[bad]} is over {MAX_ROBOTS_PER_ENV}"
         )
     if any(compress(robots, status.translate(_IDLE_MASK))):
         raise ProtocolError("bad_field", "step.robots: an IDLE env has robots")
-    return {name: sum(ints[name]) for name in _COUNTS}
+    return {
+        "robots": sum(robots),
+        "obstacle_counts": sum(arrays["obstacle_counts"].tolist()),
+        "wall_counts": sum(arrays["wall_counts"].tolist()),
+    }
+
+
+def _refuse_negative(arrays: Mapping[str, Any]) -> None:
+    """Name the first negative value, in ``_NON_NEGATIVE`` order."""
+    for name in _NON_NEGATIVE:
+        values = arrays[name].tolist()
+        if min(values) < 0:
+            bad = values.index(min(values))
+            raise ProtocolError("bad_field", f"step.{name}[{bad}]: {values[bad]} is negative")
 
 
 # --- one encoder and one decoder per message type ------------------------------------------
@@ -277,23 +295,19 @@ def _check_env_values(arrays: Mapping[str, np.ndarray]) -> dict[str, int]:
 
 def _encode_step(msg: Step) -> dict[str, Any]:
     body = {**_head("step"), "seq": _int(msg.seq, "step.seq", 0, MAX_SEQ)}
-
-    def pack(name: str, label: str, code: str, shape: Shape) -> np.ndarray:
-        array = getattr(msg, name)
-        body[name] = pack_array(array, label, code, shape)
-        return array
-
-    _step_arrays(pack)
+    arrays = vars(msg)
+    for name, field, rows in _step_fields(body, arrays):
+        body[name] = field.pack(arrays[name], rows)
     return body
 
 
 def _decode_step(body: dict) -> Step:
     _check_keys(body, _KEYS[Step], "step")
     seq = _int(body["seq"], "step.seq", 0, MAX_SEQ)
-    arrays = _step_arrays(
-        lambda name, label, code, shape: unpack_array(body[name], label, code, shape)
-    )
-    return Step(seq=seq, **arrays)
+    arrays = {"seq": seq}
+    for name, field, rows in _step_fields(body, arrays):
+        arrays[name] = field.unpack(body[name], rows)
+    return _STEP(arrays)
 
 
 def _encode_act(msg: Act) -> dict[str, Any]:
@@ -304,18 +318,16 @@ def _encode_act(msg: Act) -> dict[str, Any]:
     return {
         **_head("act"),
         "seq": _int(msg.seq, "act.seq", 0, MAX_SEQ),
-        "actions": pack_array(msg.actions, "act.actions", "<f4", _ACTIONS_SHAPE),
+        "actions": _ACTIONS.pack(msg.actions),
         "resets": resets,
     }
 
 
 def _decode_act(body: dict) -> Act:
     _check_keys(body, _KEYS[Act], "act")
-    return Act(
-        seq=_int(body["seq"], "act.seq", 0, MAX_SEQ),
-        actions=unpack_array(body["actions"], "act.actions", "<f4", _ACTIONS_SHAPE),
-        resets=_decode_resets(body["resets"]),
-    )
+    seq = _int(body["seq"], "act.seq", 0, MAX_SEQ)
+    actions = _ACTIONS.unpack(body["actions"])
+    return _ACT({"seq": seq, "actions": actions, "resets": _decode_resets(body["resets"])})
 
 
 def _decode_resets(resets: Any) -> tuple[EpisodeSpec, ...]:
@@ -382,6 +394,29 @@ _KIND = {
     Goodbye: "goodbye",
 }
 _KEYS = {cls: _keys(cls) for cls in _KIND}
+
+
+def _filler(cls: type[T]) -> Callable[[dict[str, Any]], T]:
+    """A constructor for frozen dataclass ``cls`` from a dict holding every field.
+
+    A frozen dataclass's ``__init__`` sets each field through ``object.__setattr__``: 5.8 us for a
+    Step's 17 fields, against 0.7 us to fill the instance's ``__dict__`` at once. This skips
+    nothing as long as ``cls`` has no ``__post_init__`` and keeps its fields in ``__dict__``,
+    which is checked here, once.
+    """
+    if hasattr(cls, "__post_init__") or hasattr(cls, "__slots__"):
+        raise TypeError(f"{cls.__name__}: __init__ does more than set fields")
+
+    def fill(values: dict[str, Any]) -> T:
+        obj = object.__new__(cls)
+        obj.__dict__.update(values)
+        return obj
+
+    return fill
+
+
+_STEP = _filler(Step)
+_ACT = _filler(Act)
 _ENCODERS = {
     Hello: _plain_body,
     Welcome: _plain_body,

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import math
 from collections.abc import Callable
 
 import msgpack
@@ -14,7 +15,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from protocol import EpisodeSpec, ProtocolError, WorldSettings, decode, encode
-from protocol.arrays import ArrayError, unpack_array
+from protocol.arrays import ArrayError, ArrayField, pack_array, unpack_array
 from protocol.messages import (
     OBS_SIZE,
     Act,
@@ -338,3 +339,134 @@ def test_any_value_in_any_field_raises_only_protocol_error(name: str, data: st.D
     else:
         b[key] = data.draw(PLAIN)
     decode_or_refuse(msgpack.packb(b))
+
+
+# --- the fast paths change no byte and no verdict -------------------------------------------
+
+STEP_WIRE_ORDER = ("status", "robots", "tick", "terminated", "truncated", "success", "goal", "cylinder",
+                   "obstacle_counts", "wall_counts", "obs", "reward", "alive", "robot_pose", "obstacles",
+                   "walls")
+
+
+def wire_map(a: np.ndarray) -> dict:
+    return {"dtype": a.dtype.str, "shape": list(a.shape), "data": a.tobytes()}
+
+
+def reference_frame(msg: Message) -> bytes:
+    """The frame as docs/protocol.md lays it out, packed by plain msgpack: what logs hold."""
+    kind = type(msg).__name__.lower()
+    body: dict = {"v": 1, "type": kind}
+    if isinstance(msg, Step):
+        body["seq"] = msg.seq
+        body.update((name, wire_map(getattr(msg, name))) for name in STEP_WIRE_ORDER)
+    elif isinstance(msg, Act):
+        body.update(seq=msg.seq, actions=wire_map(msg.actions),
+                    resets=[dataclasses.asdict(spec) for spec in msg.resets])
+    else:
+        body.update(dataclasses.asdict(msg))
+    return msgpack.packb(body)
+
+
+@pytest.mark.parametrize("msg", MESSAGES.values(), ids=MESSAGES.keys())
+def test_frames_are_byte_for_byte_the_documented_layout(msg: Message) -> None:
+    assert encode(msg) == reference_frame(msg)
+
+
+def test_a_step_with_big_endian_counts_is_sent_as_little_endian_and_checked() -> None:
+    big = dataclasses.replace(STEP, robots=STEP.robots.astype(">i4"), tick=STEP.tick.astype(">i4"))
+    assert encode(big) == encode(STEP)
+    with pytest.raises(ProtocolError, match=r"step\.tick\[1\]: -1 is negative"):
+        encode(dataclasses.replace(big, tick=np.array([0, -1, 2], ">i4")))
+
+
+def test_the_first_negative_count_is_named() -> None:
+    step = dataclasses.replace(STEP, obstacle_counts=np.array([2, -5, 0], np.int32),
+                               wall_counts=np.array([1, 0, -7], np.int32))
+    with pytest.raises(ProtocolError, match=r"step\.obstacle_counts\[1\]: -5 is negative"):
+        encode(step)
+
+
+WIRE_VALUES = st.one_of(
+    st.integers(-2, 9), st.floats(-1, 9), st.booleans(), st.none(), st.text(max_size=3), st.binary(max_size=3)
+)
+
+
+@st.composite
+def array_maps(draw: st.DrawFn) -> tuple[object, ArrayField, int | None]:
+    """A wire array for a field, mostly well formed, with one part at a time spoilt."""
+    code = draw(st.sampled_from(["<f4", "<i4", "|u1", "|b1"]))
+    width = draw(st.sampled_from([0, 2, 3]))
+    field = ArrayField("x.y", code, width)
+    rows = draw(st.integers(0, 5))
+    dims = [rows, width] if width else [rows]
+    raw = bytearray(draw(st.binary(min_size=rows * field.row_bytes, max_size=rows * field.row_bytes)))
+    if code == "|b1":
+        raw = bytearray(b % 2 for b in raw)
+    if code == "<f4" and draw(st.booleans()):
+        raw[3::4] = bytes(len(raw) // 4)  # small finite floats, or zeros
+    wire = {"dtype": code, "shape": dims, "data": bytes(raw)}
+    spoil = draw(st.sampled_from(["none", "dtype", "shape", "dim", "data", "key", "extra", "whole"]))
+    if spoil == "dtype":
+        wire["dtype"] = draw(st.sampled_from(["<f4", "<i4", "|u1", "|b1", "<f8", 4]))
+    elif spoil == "shape":
+        wire["shape"] = draw(st.lists(WIRE_VALUES, max_size=3) | WIRE_VALUES)
+    elif spoil == "dim":  # a dimension that compares equal, or nearly, but is no such int
+        axis = draw(st.integers(0, len(dims) - 1))
+        n = dims[axis]
+        dims[axis] = draw(st.sampled_from([float(n), n == 1, n + 1, -n - 1, str(n), None, [n]]))
+    elif spoil == "data":
+        wire["data"] = draw(st.binary(max_size=24) | WIRE_VALUES)
+    elif spoil == "key":
+        del wire[draw(st.sampled_from(sorted(wire)))]
+    elif spoil == "extra":
+        wire["more"] = 1
+    elif spoil == "whole":
+        return draw(WIRE_VALUES | st.lists(WIRE_VALUES, max_size=3)), field, rows
+    free = draw(st.booleans())
+    return wire, field, None if free else rows
+
+
+def verdict(fn: Callable[[], np.ndarray | dict]) -> object:
+    """What a call gives: its array (dtype, shape, bytes), its map, or its error's text."""
+    try:
+        out = fn()
+    except ArrayError as err:
+        return ("error", str(err))
+    if isinstance(out, np.ndarray):
+        return ("array", out.dtype.str, out.shape, out.flags.writeable, out.tobytes())
+    return ("map", out)
+
+
+@settings(max_examples=500, deadline=None)
+@given(array_maps())
+def test_array_field_reads_as_unpack_array_does(case: tuple[object, ArrayField, int | None]) -> None:
+    obj, field, rows = case
+    want = verdict(lambda: unpack_array(obj, field.label, field.code, field.shape(rows)))
+    assert verdict(lambda: field.unpack(obj, rows)) == want
+
+
+@st.composite
+def outgoing_arrays(draw: st.DrawFn) -> tuple[object, ArrayField, int | None]:
+    """An array for a field: of its dtype or not, any byte order, layout and shape, bad values."""
+    code = draw(st.sampled_from(["<f4", "<i4", "|u1", "|b1"]))
+    field = ArrayField("x.y", code, draw(st.sampled_from([0, 2])))
+    shape = tuple(draw(st.lists(st.integers(0, 3), max_size=3)))
+    values = st.sampled_from([0, 1, 2, 0.5, np.inf, np.nan])
+    flat = draw(st.lists(values, min_size=math.prod(shape), max_size=math.prod(shape)))
+    dtype = draw(st.sampled_from(["<f4", ">f4", "<f8", "<i4", ">i4", "|u1", "|b1"]))
+    with np.errstate(invalid="ignore"):
+        a = np.asarray(flat, np.float64).reshape(shape).astype(dtype)
+    if dtype == "|b1" and draw(st.booleans()):
+        a = (a.view(np.uint8) * 2).view(bool)  # bool bytes of 2: numpy reads them as True
+    if draw(st.booleans()):
+        a = np.asfortranarray(a)
+    rows = draw(st.none() | st.integers(0, 3) | st.just(shape[0] if shape else 0))
+    return (a.tolist() if draw(st.integers(0, 9)) == 0 else a), field, rows
+
+
+@settings(max_examples=500, deadline=None)
+@given(outgoing_arrays())
+def test_array_field_packs_as_pack_array_does(case: tuple[object, ArrayField, int | None]) -> None:
+    a, field, rows = case
+    want = verdict(lambda: pack_array(a, field.label, field.code, field.shape(rows)))
+    assert verdict(lambda: field.pack(a, rows)) == want
