@@ -7,6 +7,7 @@ import contextlib
 import dataclasses
 import math
 from collections.abc import Callable
+from typing import Any
 
 import msgpack
 import numpy as np
@@ -16,6 +17,7 @@ from hypothesis import strategies as st
 
 from protocol import EpisodeSpec, ProtocolError, WorldSettings, decode, encode
 from protocol.arrays import ArrayError, ArrayField, pack_array, unpack_array
+from protocol.codec import _filler
 from protocol.messages import (
     OBS_SIZE,
     Act,
@@ -27,6 +29,7 @@ from protocol.messages import (
     Step,
     Welcome,
 )
+from protocol.schema import SchemaError, from_dict, to_dict
 
 
 def make_step(robots: tuple[int, ...] = (4, 0, 2), seq: int = 7) -> Step:
@@ -470,3 +473,52 @@ def test_array_field_packs_as_pack_array_does(case: tuple[object, ArrayField, in
     a, field, rows = case
     want = verdict(lambda: pack_array(a, field.label, field.code, field.shape(rows)))
     assert verdict(lambda: field.pack(a, rows)) == want
+
+
+# --- the schema's compiled converters say what its hint walker said ------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class Shapes:
+    pair: tuple[int, str] = (1, "a")
+    many: tuple[float, ...] = ()
+    maybe: int | str | None = None
+    worlds: tuple[WorldSettings, ...] = ()
+    table: dict[str, Any] = dataclasses.field(default_factory=dict)
+    odd: list[int] = dataclasses.field(default_factory=list)
+
+
+@pytest.mark.parametrize(
+    ("data", "error"),
+    [
+        ({"pair": [1]}, "x.pair: expected 2 values, got 1"),
+        ({"pair": [1, 2]}, "x.pair[1]: expected str, got int 2"),
+        ({"pair": "ab"}, "x.pair: expected a list, got str 'ab'"),
+        ({"many": [1, "x"]}, "x.many[1]: expected a number, got str 'x'"),
+        ({"many": [1, True]}, "x.many[1]: expected a number, got bool True"),
+        ({"maybe": 1.5}, "x.maybe: expected an integer, got float 1.5"),
+        ({"worlds": [{}, {"goal": "moving"}]}, "x.worlds[1].goal: 'moving' is not one of 'random', 'fixed'"),
+        ({"table": {1: 2}}, "x.table: expected a mapping with string keys, got dict ..."),
+    ],
+)
+def test_schema_names_the_bad_value_inside_tuples_unions_and_maps(data: dict, error: str) -> None:
+    with pytest.raises(SchemaError) as caught:
+        from_dict(Shapes, data, "x")
+    assert str(caught.value) == error
+
+
+def test_schema_converts_tuples_unions_and_maps_and_refuses_unknown_hints_when_used() -> None:
+    data = {"many": [1, 2.5], "pair": (3, "b"), "maybe": "s", "table": {"k": [1]}, "worlds": [{}]}
+    assert from_dict(Shapes, data) == Shapes(pair=(3, "b"), many=(1.0, 2.5), maybe="s",
+                                             worlds=(WorldSettings(),), table={"k": [1]})
+    assert from_dict(Shapes, {"maybe": None}).maybe is None
+    with pytest.raises(TypeError, match=r"x\.odd: schema type list\[int\] is not supported"):
+        from_dict(Shapes, {"odd": [1]}, "x")
+    assert to_dict(Shapes(worlds=(WorldSettings(),)))["worlds"] == [to_dict(WorldSettings())]
+
+
+def test_messages_are_built_without_init_only_where_init_only_sets_fields() -> None:
+    with pytest.raises(TypeError, match="does more than set fields"):
+        _filler(EpisodeSpec)
+    step = decode(encode(STEP))
+    assert vars(step).keys() == {f.name for f in dataclasses.fields(Step)}
