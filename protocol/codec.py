@@ -187,10 +187,6 @@ def _echo_seq(kind: str, body: dict) -> int:
     return seq if valid else -1
 
 
-def _head(kind: str) -> dict[str, Any]:
-    return {"v": PROTOCOL_VERSION, "type": kind}
-
-
 def _check_keys(body: dict, keys: frozenset[str], kind: str) -> None:
     if body.keys() == keys:
         return
@@ -294,7 +290,7 @@ def _refuse_negative(arrays: Mapping[str, Any]) -> None:
 
 
 def _encode_step(msg: Step) -> dict[str, Any]:
-    body = {**_head("step"), "seq": _int(msg.seq, "step.seq", 0, MAX_SEQ)}
+    body = {"v": PROTOCOL_VERSION, "type": "step", "seq": _int(msg.seq, "step.seq", 0, MAX_SEQ)}
     arrays = vars(msg)
     for name, field, rows in _step_fields(body, arrays):
         body[name] = field.pack(arrays[name], rows)
@@ -316,7 +312,8 @@ def _encode_act(msg: Act) -> dict[str, Any]:
     resets = [to_dict(spec) for spec in msg.resets]
     _decode_resets(resets)
     return {
-        **_head("act"),
+        "v": PROTOCOL_VERSION,
+        "type": "act",
         "seq": _int(msg.seq, "act.seq", 0, MAX_SEQ),
         "actions": _ACTIONS.pack(msg.actions),
         "resets": resets,
@@ -334,6 +331,8 @@ def _decode_resets(resets: Any) -> tuple[EpisodeSpec, ...]:
     """EpisodeSpecs from plain maps, at most one per env."""
     if type(resets) is not list:
         raise ProtocolError("bad_field", f"act.resets: expected a list, got {describe(resets)}")
+    if not resets:  # most Acts start nothing; building the empty tuple and set cost 1.2 us
+        return ()
     specs = tuple(from_dict(EpisodeSpec, m, f"act.resets[{i}]") for i, m in enumerate(resets))
     seen: set[int] = set()
     for i, spec in enumerate(specs):
@@ -346,7 +345,7 @@ def _decode_resets(resets: Any) -> tuple[EpisodeSpec, ...]:
 def _plain_body(msg: Hello | Welcome | Error | Goodbye) -> dict[str, Any]:
     """The wire map of a message without arrays; it is checked by decoding it."""
     kind = _KIND[type(msg)]
-    body = {**_head(kind), **to_dict(msg)}
+    body = {"v": PROTOCOL_VERSION, "type": kind, **to_dict(msg)}
     _DECODERS[kind](body)
     return body
 
