@@ -110,7 +110,7 @@ class ArrayField:
         self.tail = (width,) if width else ()
         self.dtype = DTYPES[code]
         self.row_bytes = self.dtype.itemsize * (width or 1)
-        self.values_ok = _VALUES_OK.get(code, _any_values)
+        self.values_ok = _VALUES_OK.get(code)
 
     def shape(self, rows: int | None) -> Shape:
         """The shape this field must have, ``rows`` long (any length if None)."""
@@ -123,28 +123,29 @@ class ArrayField:
         4``, ``True == 1``), so the dimensions' types are tested too.
         """
         if type(obj) is dict and len(obj) == 3:
-            data, dims = obj.get("data"), obj.get("shape")
-            if type(data) is bytes and obj.get("dtype") == self.code:
-                n = len(data) // self.row_bytes if rows is None else rows
-                width = self.width
+            try:
+                code, dims, data = obj["dtype"], obj["shape"], obj["data"]
+            except KeyError:
+                code = dims = data = None
+            if code == self.code and type(data) is bytes:
+                row_bytes, width, check, dtype = self.row_bytes, self.width, self.values_ok, self.dtype
+                n = len(data) // row_bytes if rows is None else rows
                 if width:
                     ok = dims == [n, width] and type(dims[0]) is int and type(dims[1]) is int
                 else:
                     ok = dims == [n] and type(dims[0]) is int
-                if ok and len(data) == n * self.row_bytes and self.values_ok(data):
-                    if width:
-                        return np.ndarray((n, width), self.dtype, data)
-                    return np.frombuffer(data, self.dtype)
+                if ok and len(data) == n * row_bytes and (check is None or check(data)):
+                    return np.ndarray((n, width), dtype, data) if width else np.frombuffer(data, dtype)
         return unpack_array(obj, self.label, self.code, self.shape(rows))
 
     def pack(self, a: Any, rows: int | None = None) -> dict[str, Any]:
         """The wire map of ndarray ``a``, ``rows`` long (any length if None)."""
         if type(a) is np.ndarray and a.dtype is self.dtype:
-            shape = a.shape
+            shape, width, check = a.shape, self.width, self.values_ok
             n = shape[0] if rows is None and shape else rows
-            if shape == ((n, self.width) if self.width else (n,)):
+            if shape == ((n, width) if width else (n,)):
                 data = a.tobytes()
-                if self.values_ok(data):
+                if check is None or check(data):
                     return {"dtype": self.code, "shape": shape, "data": data}
         return pack_array(a, self.label, self.code, self.shape(rows))
 
@@ -173,11 +174,6 @@ def _bools_ok(data: bytes) -> bool:
     return not data.translate(None, _BOOL_BYTES)
 
 
-def _any_values(data: bytes) -> bool:
-    """Integer dtypes: every byte pattern is a value (ranges are the message's business)."""
-    return True
-
-
 def _all_finite_f4(data: bytes) -> bool:
     """Whether little-endian float32 ``data`` holds no NaN or inf.
 
@@ -192,7 +188,8 @@ def _all_finite_f4(data: bytes) -> bool:
 
 
 _VALUES_OK = {"<f4": _all_finite_f4, "|b1": _bools_ok}
-"""``ArrayField``'s value check by dtype code: the same tests as ``_check_values``."""
+"""``ArrayField``'s value check by dtype code, the same tests as ``_check_values``; integer
+dtypes have none (every byte pattern is a value; ranges are the message's business)."""
 
 
 def describe(value: Any) -> str:
