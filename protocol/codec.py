@@ -45,7 +45,6 @@ MAX_STR_LEN = 4096
 MAX_ENVS = 65536
 """Most environments in one simulator process (``EpisodeSpec.env`` < 65536)."""
 MAX_SEQ = 2**63 - 1
-T = TypeVar("T")
 _MAX_MAP_LEN = 32
 """Widest map on the wire is a Step's envelope, 19 keys."""
 
@@ -393,6 +392,7 @@ _KIND = {
     Goodbye: "goodbye",
 }
 _KEYS = {cls: _keys(cls) for cls in _KIND}
+T = TypeVar("T")
 
 
 def _filler(cls: type[T]) -> Callable[[dict[str, Any]], T]:
