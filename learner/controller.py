@@ -14,7 +14,17 @@ import numpy as np
 from learner.algorithms import Algorithm
 from learner.policies import Policy
 from learner.records import EpisodeRecord
-from protocol.messages import Step
+from protocol.messages import EnvStatus, Step
+
+
+def status_mask(*statuses: EnvStatus) -> np.ndarray:
+    """A look-up table: ``table[step.status]`` is True where an env's status is one of
+    ``statuses`` (one fancy index per Step, where ``np.isin`` costs several times more)."""
+    return np.array([status in statuses for status in EnvStatus])
+
+
+ACTING = status_mask(EnvStatus.FIRST, EnvStatus.RUNNING)
+"""Envs whose robots act on this Step."""
 
 
 class ActRequest(NamedTuple):

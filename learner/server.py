@@ -20,7 +20,7 @@ import zmq
 from zmq.utils.monitor import recv_monitor_message
 
 from learner.config import CurveSettings
-from learner.controller import ActRequest, Controller
+from learner.controller import ACTING, ActRequest, Controller
 from learner.director import Director
 from learner.metrics import Sinks
 from learner.records import EpisodeRecord, EventWriter
@@ -35,7 +35,6 @@ NAME_REUSE_AFTER_S = 0.5
 """A Hello may take over the name of a session silent this long (a process that died and was
 started again: `tether run` waits 1 s first); a live simulator's name is refused, so that two
 of one name cannot evict each other in turn."""
-ACTING = np.array([s in (EnvStatus.FIRST, EnvStatus.RUNNING) for s in EnvStatus])
 
 
 @dataclass

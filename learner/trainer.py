@@ -17,12 +17,13 @@ import numpy as np
 
 from learner.algorithms import Algorithm, Device, make_algorithm
 from learner.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from learner.controller import ActRequest, on_acting_rows
+from learner.controller import ACTING, ActRequest, on_acting_rows, status_mask
 from learner.records import EpisodeRecord
 from learner.replay import ReplayBuffer
 from protocol.messages import EnvStatus, Step
 
-CONTINUING = (EnvStatus.RUNNING, EnvStatus.DONE)
+CONTINUING = status_mask(EnvStatus.RUNNING, EnvStatus.DONE)
+"""Envs whose Step ends a transition that began on the Step before."""
 
 
 @dataclass
@@ -92,7 +93,7 @@ class TrainingController:
         wheels = []
         for (sim, step, acting), first_rows, chosen in zip(requests, starts, acted, strict=True):
             self._pending[sim] = Pending(first_rows, step.status, step.obs, chosen, step.alive)
-            acting_envs = int(np.isin(step.status, (EnvStatus.FIRST, EnvStatus.RUNNING)).sum())
+            acting_envs = int(ACTING[step.status].sum())
             self.env_ticks += acting_envs
             self._update_credit += acting_envs * self.updates_per_env_tick
             wheel = space.to_wheel_deltas(chosen)
@@ -156,7 +157,7 @@ class TrainingController:
         if pending is None:
             return
         rows_now, rows_before = [], []
-        for env in np.flatnonzero(np.isin(step.status, CONTINUING)):
+        for env in np.flatnonzero(CONTINUING[step.status]):
             rows_now.append(np.arange(starts[env], starts[env + 1]))
             rows_before.append(np.arange(pending.starts[env], pending.starts[env + 1]))
         if not rows_now:
