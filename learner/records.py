@@ -12,8 +12,6 @@ from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
 
-from learner.atomic import write_text_atomically
-
 
 @dataclass(frozen=True)
 class EpisodeRecord:
@@ -59,22 +57,6 @@ class RecordWriter:
     def close(self) -> None:
         self._jsonl.close()
         self._csv_file.close()
-
-
-def keep_first_records(run_dir: Path, count: int) -> None:
-    """Cut the records back to the first ``count`` episodes: what a resume point had seen.
-    (A run killed after its last resume point wrote records the resumed run writes again.)"""
-    for name, header_lines in (("episodes.jsonl", 0), ("episodes.csv", 1)):
-        path = run_dir / name
-        if not path.exists():
-            continue
-        with path.open(encoding="utf-8", newline="") as f:
-            lines = f.readlines()
-        kept = lines[: header_lines + count] if count else []
-        if len(lines) - header_lines < count:
-            raise ValueError(f"{path} holds {len(lines) - header_lines} records, the resume "
-                             f"point saw {count}: the run directory was changed")
-        write_text_atomically(path, "".join(kept))
 
 
 class EventWriter:

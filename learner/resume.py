@@ -22,8 +22,10 @@ from __future__ import annotations
 from collections import Counter
 from pathlib import Path
 
+from learner.atomic import remove_stray_temporaries, write_text_atomically
 from learner.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from learner.director import Director
+from learner.records import EventWriter
 from learner.replay_journal import ReplayJournal
 from learner.run_dir import CHECKPOINT_DIR, RESUME_FILE
 from learner.trainer import TrainingController
@@ -74,18 +76,37 @@ class RunCheckpointer:
             self.journal.prune()
 
 
-def restore(
+def resume_run(
     run_dir: Path,
     *,
+    trainer: TrainingController | None,
+    director: Director,
+    stats: Counter[str],
+    journal: ReplayJournal | None,
+    events: EventWriter,
+) -> int:
+    """Continue the run in ``run_dir``: load its resume point into these objects (a training
+    run's; other runs keep none and start again) and cut the episode records back to what the
+    point had seen. Returns that number of records."""
+    remove_stray_temporaries(run_dir)
+    remove_stray_temporaries(run_dir / CHECKPOINT_DIR)
+    seen = 0 if trainer is None else _restore(run_dir, trainer, director, stats, journal)
+    _keep_first_records(run_dir, seen)
+    stats["resumes"] += 1
+    events.write("resumed", records=seen)
+    return seen
+
+
+def _restore(
+    run_dir: Path,
     trainer: TrainingController,
     director: Director,
     stats: Counter[str],
     journal: ReplayJournal | None,
 ) -> int:
-    """Load the run's resume point into these objects; returns how many records it had seen.
-
-    No resume point yet (killed before the first one) restores nothing and returns 0: the run
-    then starts again from its first episode, which is the same run."""
+    """Load the resume point; returns how many records it had seen. No resume point yet
+    (killed before the first one) restores nothing: the run starts again from its first
+    episode, which is the same run."""
     path = run_dir / RESUME_FILE
     if not path.exists():
         return 0
@@ -100,8 +121,23 @@ def restore(
         if journal is not None and point["replay"] is not None:
             journal.restore(point["replay"]["chunks"], int(point["replay"]["added"]))
         return int(point["records"])
+    except CheckpointError:
+        raise
     except (KeyError, TypeError, ValueError, RuntimeError) as err:
-        if isinstance(err, CheckpointError):
-            raise
         raise CheckpointError(f"{path}: does not fit this run's config "
                               f"({type(err).__name__}: {err})") from None
+
+
+def _keep_first_records(run_dir: Path, count: int) -> None:
+    """Cut the records back to the first ``count`` episodes: a run killed after its last
+    resume point wrote records that the resumed run writes again."""
+    for name, header_lines in (("episodes.jsonl", 0), ("episodes.csv", 1)):
+        path = run_dir / name
+        if not path.exists():
+            continue
+        with path.open(encoding="utf-8", newline="") as f:
+            lines = f.readlines()
+        if len(lines) - header_lines < count:
+            raise CheckpointError(f"{path} holds {len(lines) - header_lines} records, the resume "
+                                  f"point saw {count}: the run directory was changed")
+        write_text_atomically(path, "".join(lines[: header_lines + count] if count else []))

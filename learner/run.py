@@ -11,18 +11,17 @@ from urllib.parse import urlsplit
 import torch
 
 from learner.algorithms import make_algorithm
-from learner.atomic import remove_stray_temporaries, write_text_atomically
+from learner.atomic import write_text_atomically
 from learner.config import ExperimentConfig, dump_config
 from learner.controller import Controller, GreedyPolicy, PolicyController
 from learner.director import Director
 from learner.metrics import ProgressSink, Sinks, TensorBoardSink
 from learner.policies import BaselinePolicy, RandomPolicy
-from learner.records import EventWriter, RecordWriter, keep_first_records, read_records, summarize
+from learner.records import EventWriter, RecordWriter, read_records, summarize
 from learner.replay import ReplayBuffer
 from learner.replay_journal import ReplayJournal
-from learner.resume import RunCheckpointer, restore
+from learner.resume import RunCheckpointer, resume_run
 from learner.run_dir import (
-    CHECKPOINT_DIR,
     CONFIG_FILE,
     ENDPOINT_FILE,
     MESSAGE_LOG_FILE,
@@ -62,32 +61,25 @@ def make_controller(config: ExperimentConfig) -> Controller:
 def learn(config: ExperimentConfig, run_dir: Path, *, resume: bool = False) -> dict:
     """Serve simulators until the plan is complete; returns the run's summary. With ``resume``
     the run continues from its last resume point (learner.resume)."""
-    if resume:
-        remove_stray_temporaries(run_dir)
-        remove_stray_temporaries(run_dir / CHECKPOINT_DIR)
-    else:
+    if not resume:
         prepare_run_dir(run_dir)
     write_text_atomically(run_dir / CONFIG_FILE, dump_config(config))
     controller = make_controller(config)
     director = Director(config.episodes, config.seed)
     stats: Counter[str] = Counter()
-    checkpointer, first = None, 0
-    if isinstance(controller, TrainingController):
-        journal = None
+    trainer = controller if isinstance(controller, TrainingController) else None
+    journal = checkpointer = None
+    if trainer is not None:
         if config.training.checkpoint_replay:
-            journal = ReplayJournal(run_dir / REPLAY_DIR, controller.replay)
-        if resume:
-            first = restore(run_dir, trainer=controller, director=director, stats=stats,
-                            journal=journal)
+            journal = ReplayJournal(run_dir / REPLAY_DIR, trainer.replay)
         checkpointer = RunCheckpointer(run_dir, every=config.training.checkpoint_every_episodes,
-                                       trainer=controller, director=director, stats=stats,
+                                       trainer=trainer, director=director, stats=stats,
                                        journal=journal)
-    if resume:
-        keep_first_records(run_dir, first)
-        stats["resumes"] += 1
     events = EventWriter(run_dir)
+    first = 0
     if resume:
-        events.write("resumed", records=first)
+        first = resume_run(run_dir, trainer=trainer, director=director, stats=stats,
+                           journal=journal, events=events)
     server = LearnerServer(
         endpoints=_endpoints(config, run_dir, resume),
         run_id=config.name,
