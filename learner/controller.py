@@ -34,6 +34,13 @@ class ActRequest(NamedTuple):
     step: Step
     acting: np.ndarray
     """bool (R,): the rows of running episodes (the simulator ignores the others)."""
+    starts: np.ndarray
+    """int (E + 1,): env e's robot rows are ``starts[e] : starts[e + 1]``."""
+
+    @classmethod
+    def of(cls, sim: str, step: Step) -> ActRequest:
+        return cls(sim, step, np.repeat(ACTING[step.status], step.robots),
+                   np.concatenate([[0], np.cumsum(step.robots)]))
 
 
 class Controller(Protocol):

@@ -20,7 +20,7 @@ import zmq
 from zmq.utils.monitor import recv_monitor_message
 
 from learner.config import CurveSettings
-from learner.controller import ACTING, ActRequest, Controller
+from learner.controller import ActRequest, Controller
 from learner.director import Director
 from learner.metrics import Sinks
 from learner.records import EpisodeRecord, EventWriter
@@ -187,12 +187,11 @@ class LearnerServer:
         waiting, self._waiting = self._waiting, []
         # Act first: the controller stores the transitions that end in these Steps, so that an
         # episode's last transition is in memory before its end may trigger a checkpoint.
-        requests = [ActRequest(session.name, step, np.repeat(ACTING[step.status], step.robots))
-                    for _, session, step in waiting]
+        requests = [ActRequest.of(session.name, step) for _, session, step in waiting]
         acted = False
-        for (identity, session, step), actions in zip(waiting, self.controller.actions(requests),
-                                                      strict=True):
-            reply = self._conclude_step(identity, session, step, actions)
+        for (identity, session, _), request, actions in zip(
+                waiting, requests, self.controller.actions(requests), strict=True):
+            reply = self._conclude_step(identity, session, request, actions)
             self._send(identity, reply)
             acted = acted or isinstance(reply, Act)
         if acted:
@@ -268,9 +267,11 @@ class LearnerServer:
         self._check_layout(session, step)
         session.next_seq = step.seq + 1
 
-    def _conclude_step(self, identity: bytes, session: SimSession, step: Step, actions: np.ndarray):
+    def _conclude_step(self, identity: bytes, session: SimSession, request: ActRequest,
+                       actions: np.ndarray):
         """Account the Step's rewards and endings, start new episodes: the answer to send."""
-        self._account(session, step)
+        step = request.step
+        self._account(session, step, request.starts)
         if len(self._joined) < self.expected_sims:
             # Hold the episodes until every expected simulator is in, so they share the work.
             return Act(seq=step.seq, actions=actions)
@@ -300,9 +301,8 @@ class LearnerServer:
                     step.seq,
                 )
 
-    def _account(self, session: SimSession, step: Step) -> None:
+    def _account(self, session: SimSession, step: Step, starts: np.ndarray) -> None:
         """Add the tick's rewards to each episode and record the episodes that ended."""
-        starts = np.concatenate([[0], np.cumsum(step.robots)])
         for env, status in enumerate(step.status):
             episode = session.episodes[env]
             if episode is None:

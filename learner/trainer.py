@@ -85,14 +85,13 @@ class TrainingController:
 
     def actions(self, requests: list[ActRequest]) -> list[np.ndarray]:
         space = self.algorithm.space
-        starts = [np.concatenate([[0], np.cumsum(r.step.robots)]) for r in requests]
-        for request, first_rows in zip(requests, starts, strict=True):
-            self._store(self._pending.get(request.sim), request.step, first_rows)
+        for request in requests:
+            self._store(self._pending.get(request.sim), request.step, request.starts)
         explore = functools.partial(self.algorithm.act, explore=True)
         acted = on_acting_rows(requests, explore, space.action_shape, space.action_dtype)
         wheels = []
-        for (sim, step, acting), first_rows, chosen in zip(requests, starts, acted, strict=True):
-            self._pending[sim] = Pending(first_rows, step.status, step.obs, chosen, step.alive)
+        for (sim, step, acting, starts), chosen in zip(requests, acted, strict=True):
+            self._pending[sim] = Pending(starts, step.status, step.obs, chosen, step.alive)
             acting_envs = int(ACTING[step.status].sum())
             self.env_ticks += acting_envs
             self._update_credit += acting_envs * self.updates_per_env_tick
