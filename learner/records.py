@@ -81,6 +81,15 @@ def read_records(run_dir: Path) -> list[dict[str, Any]]:
         return [json.loads(line) for line in lines if line.strip()]
 
 
+def read_events(run_dir: Path) -> list[dict[str, Any]]:
+    """The run's events (``EventWriter``) in the order they happened; none before the first."""
+    path = Path(run_dir) / "events.jsonl"
+    if not path.exists():
+        return []
+    with path.open(encoding="utf-8") as lines:
+        return [json.loads(line) for line in lines if line.strip()]
+
+
 def summarize(records: list[dict[str, Any]]) -> dict[str, Any]:
     """The JSON summary `tether eval` prints."""
     episodes = len(records)

@@ -11,7 +11,9 @@ Every ``training.checkpoint_every_episodes`` finished episodes the learner write
    counters and the replay chunks to read back.
 
 Each file is written atomically and the resume point last, so a kill at any moment leaves the
-previous resume point and every file it names. The point is taken right after an episode's
+previous resume point and every file it names; then a ``checkpoint`` event (its time and the
+episodes it holds) goes to ``events.jsonl``, which is how a curve against wall-clock time, or
+bench/time_to_target.py, knows when each model existed. The point is taken right after an episode's
 record is written and before the next episodes are handed out: with one simulator of one
 environment (lockstep) nothing is in flight then, and the resumed run is the same run, bit for
 bit. With more environments, the episodes that were running are run again from their start.
@@ -45,6 +47,7 @@ class RunCheckpointer:
         director: Director,
         stats: Counter[str],
         journal: ReplayJournal | None,
+        events: EventWriter,
     ) -> None:
         self.run_dir = run_dir
         self.every = every
@@ -52,6 +55,7 @@ class RunCheckpointer:
         self.director = director
         self.stats = stats
         self.journal = journal
+        self.events = events
 
     def episode_recorded(self) -> None:
         """Called by the server once a finished episode's record is written."""
@@ -60,7 +64,8 @@ class RunCheckpointer:
 
     def save(self) -> None:
         finished = self.director.finished
-        self.trainer.save(self.run_dir / CHECKPOINT_DIR / f"episode-{finished:05d}.pt")
+        model = f"episode-{finished:05d}.pt"
+        self.trainer.save(self.run_dir / CHECKPOINT_DIR / model)
         replay = None
         if self.journal is not None:
             replay = {"chunks": self.journal.append(), "added": self.journal.replay.added}
@@ -74,6 +79,7 @@ class RunCheckpointer:
         })
         if self.journal is not None:
             self.journal.prune()
+        self.events.write("checkpoint", episodes=finished, model=model)
 
 
 def resume_run(

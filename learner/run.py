@@ -68,14 +68,14 @@ def learn(config: ExperimentConfig, run_dir: Path, *, resume: bool = False) -> d
     director = Director(config.episodes, config.seed)
     stats: Counter[str] = Counter()
     trainer = controller if isinstance(controller, TrainingController) else None
+    events = EventWriter(run_dir)
     journal = checkpointer = None
     if trainer is not None:
         if config.training.checkpoint_replay:
             journal = ReplayJournal(run_dir / REPLAY_DIR, trainer.replay)
         checkpointer = RunCheckpointer(run_dir, every=config.training.checkpoint_every_episodes,
                                        trainer=trainer, director=director, stats=stats,
-                                       journal=journal)
-    events = EventWriter(run_dir)
+                                       journal=journal, events=events)
     first = 0
     if resume:
         first = resume_run(run_dir, trainer=trainer, director=director, stats=stats,

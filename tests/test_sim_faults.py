@@ -9,13 +9,8 @@ import subprocess
 import sys
 import time
 
-from learner.records import read_records
+from learner.records import read_events, read_records
 from tests.conftest import ROOT, tether
-
-
-def events(run_dir) -> list[dict]:
-    path = run_dir / "events.jsonl"
-    return [json.loads(line) for line in path.open()] if path.exists() else []
 
 
 def test_a_killed_simulator_is_started_again_and_the_run_completes(tmp_path):
@@ -28,11 +23,11 @@ def test_a_killed_simulator_is_started_again_and_the_run_completes(tmp_path):
         text=True)
     try:
         deadline = time.monotonic() + 60
-        while not [e for e in events(run_dir) if e["event"] == "joined"]:
+        while not [e for e in read_events(run_dir) if e["event"] == "joined"]:
             assert time.monotonic() < deadline and launcher.poll() is None, "no simulator joined"
             time.sleep(0.02)
         time.sleep(1.0)  # mid-episode: 2 robots need ~2,000 ticks to reach the goal
-        first = next(e for e in events(run_dir) if e["event"] == "joined")
+        first = next(e for e in read_events(run_dir) if e["event"] == "joined")
         os.kill(first["pid"], signal.SIGKILL)
         _, stderr = launcher.communicate(timeout=180)
     finally:
@@ -41,10 +36,10 @@ def test_a_killed_simulator_is_started_again_and_the_run_completes(tmp_path):
     assert launcher.returncode == 0, stderr
     assert "sim-0 exited with status -9; starting it again in 1 s (0 restarts left)" in stderr
     assert sorted(r["episode"] for r in read_records(run_dir)) == [0, 1, 2]
-    kinds = [(e["event"], e.get("why", "")) for e in events(run_dir)]
+    kinds = [(e["event"], e.get("why", "")) for e in read_events(run_dir)]
     assert kinds.count(("joined", "")) == 2
     # The restarted process took the dead one's place at once, not after the idle timeout.
-    aborted = [e for e in events(run_dir) if e["event"] == "episode_aborted"]
+    aborted = [e for e in read_events(run_dir) if e["event"] == "episode_aborted"]
     assert [e["episode"] for e in aborted] == [0]
     assert aborted[0]["why"] == "replaced by a new process of the same name"
     stats = json.loads((run_dir / "stats.json").read_text())
@@ -59,7 +54,7 @@ def test_a_second_live_simulator_of_the_same_name_is_refused(learner_process):
                              stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 60
-        while not events(run_dir):
+        while not read_events(run_dir):
             assert time.monotonic() < deadline and first.poll() is None, "the first never joined"
             time.sleep(0.02)
         second = tether("sim", "--endpoint", endpoint, "--name", "twin", "--rejoin", "0",
@@ -71,4 +66,4 @@ def test_a_second_live_simulator_of_the_same_name_is_refused(learner_process):
         if first.poll() is None:
             first.kill()
     assert process.wait(timeout=30) == 0
-    assert [e["event"] for e in events(run_dir)] == ["joined", "left"]
+    assert [e["event"] for e in read_events(run_dir)] == ["joined", "left"]

@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from learner.records import read_records
+from learner.records import read_events, read_records
 from learner.trainer import load_trained
 from tests.conftest import tether
 
@@ -25,6 +25,10 @@ def test_train_checkpoint_select_and_evaluate(tmp_path, algorithm):
     checkpoints = sorted((run_dir / "checkpoints").glob("episode-*.pt"))
     assert [c.name for c in checkpoints] == [f"episode-0000{i}.pt" for i in (1, 2, 3)]
     assert load_trained(checkpoints[-1], "cpu").learn_steps == records[-1]["learn_steps"]
+    written = [e for e in read_events(run_dir) if e["event"] == "checkpoint"]
+    assert [(e["episodes"], e["model"]) for e in written] == [(c, f"episode-0000{c}.pt")
+                                                              for c in (1, 2, 3)]
+    assert written[0]["time"] <= written[1]["time"] <= written[2]["time"]
     assert (run_dir / "tensorboard").is_dir()
 
     choice = json.loads(tether("select", str(run_dir), "--episodes", "2", "--every", "2").stdout)
