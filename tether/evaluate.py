@@ -14,7 +14,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from learner.config import load_config
+from learner.config import ExperimentConfig, load_config
 from learner.run_dir import CHECKPOINT_DIR, MODEL_CHECKPOINT_GLOB, SUMMARY_FILE
 from protocol.schema import to_dict
 from tether.launch import run_experiment
@@ -39,6 +39,24 @@ def evaluate(overrides: dict[str, Any], config_path: str | None = None,
         return json.loads((target / SUMMARY_FILE).read_text())
 
 
+def validate(checkpoint: Path, trained: ExperimentConfig, episodes: int) -> dict[str, Any]:
+    """Greedy summary of ``checkpoint`` on ``episodes`` validation seeds of the episodes it was
+    trained on (at the end of a gate curriculum, the final opening)."""
+    plan = trained.episodes
+    return evaluate({
+        "checkpoint": str(checkpoint),
+        "episodes.count": episodes,
+        "episodes.robots": plan.robots,
+        "episodes.scenario": plan.scenario,
+        "episodes.obstacles": plan.obstacles,
+        "episodes.gate_opening_m": plan.gate_curriculum.end_m if plan.gate_curriculum.enabled
+        else plan.gate_opening_m,
+        "episodes.failure_max_fraction": plan.failure_max_fraction,
+        "episodes.seed_stream": "validation",
+        "world": to_dict(trained.world),
+    })
+
+
 def select_best(run_dir: Path, episodes: int, every: int = 1,
                 last: int | None = None) -> dict[str, Any]:
     """Evaluate the run's checkpoints (every ``every``-th counted from the newest, at most
@@ -48,22 +66,7 @@ def select_best(run_dir: Path, episodes: int, every: int = 1,
     if not checkpoints:
         raise FileNotFoundError(f"{run_dir / CHECKPOINT_DIR} holds no checkpoints")
     trained = load_config(run_dir / "config.yaml")
-    plan = trained.episodes
-    results = []
-    for checkpoint in checkpoints:
-        summary = evaluate({
-            "checkpoint": str(checkpoint),
-            "episodes.count": episodes,
-            "episodes.robots": plan.robots,
-            "episodes.scenario": plan.scenario,
-            "episodes.obstacles": plan.obstacles,
-            "episodes.gate_opening_m": plan.gate_curriculum.end_m if plan.gate_curriculum.enabled
-            else plan.gate_opening_m,
-            "episodes.failure_max_fraction": plan.failure_max_fraction,
-            "episodes.seed_stream": "validation",
-            "world": to_dict(trained.world),
-        })
-        results.append({"checkpoint": checkpoint.name} | summary)
+    results = [{"checkpoint": c.name} | validate(c, trained, episodes) for c in checkpoints]
     # Best success rate; among equals the faster one, then the later one.
     best = max(results, key=lambda r: (r["success_rate"], -r["mean_ticks"], r["checkpoint"]))
     shutil.copyfile(run_dir / CHECKPOINT_DIR / best["checkpoint"], run_dir / f".{BEST_FILE}.tmp")
