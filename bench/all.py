@@ -1,4 +1,8 @@
-"""`make bench`: every benchmark, one after the other, each printing its figures and ratios."""
+"""`make bench`: every benchmark, one after the other, each printing its figures and ratios.
+
+The time-to-target bench runs its default, the throughput target's own case (DDQN in throughput
+mode, a 30-minute budget); every method in both modes is `python -m bench.time_to_target
+--methods dqn ddqn ddpg td3 --modes throughput paper`, hours on a 2-core machine."""
 
 from __future__ import annotations
 
@@ -10,6 +14,7 @@ from bench import (
     protocol_bench,
     scaling_bench,
     sim_bench,
+    time_to_target,
     training_bench,
     update_bench,
 )
@@ -22,7 +27,8 @@ def main() -> None:
     quick = ["--quick"] if "--quick" in sys.argv[1:] else []
     for bench, args in ((sim_bench, quick), (protocol_bench, quick), (update_bench, quick),
                         (training_bench, quick), (scaling_bench, quick), (checkpoint_bench, quick),
-                        (fuzz_bench, [*FUZZ_SHORT, *quick])):
+                        (fuzz_bench, [*FUZZ_SHORT, *quick]),
+                        (time_to_target, quick)):
         print(f"\n== {bench.__name__} ==", flush=True)
         bench.main(args)
 
