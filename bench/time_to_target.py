@@ -87,7 +87,7 @@ def train(config: str, every: int, budget_s: float, run_dir: Path, log: Path) ->
         if process.poll() is not None:
             stopped_by = "end of run" if process.returncode == 0 else f"exit {process.returncode}"
             break
-        if _trigger_passed(run_dir, every):
+        if trigger_passed(run_dir, every):
             stopped_by = "training window ≥ 90 %"
             break
         time.sleep(POLL_S)
@@ -98,7 +98,7 @@ def train(config: str, every: int, budget_s: float, run_dir: Path, log: Path) ->
     return Training(run_dir, seconds, stopped_by, read_records(run_dir), written)
 
 
-def _trigger_passed(run_dir: Path, every: int) -> bool:
+def trigger_passed(run_dir: Path, every: int) -> bool:
     if not (run_dir / "episodes.jsonl").exists():
         return False
     rates = window_rates(read_records(run_dir))
