@@ -56,10 +56,63 @@ class Critic(nn.Module):
         return self.net(torch.cat([obs, action], dim=1)).squeeze(1)
 
 
-def adam(params, lr: float) -> torch.optim.Adam:
+class FusedAdam(torch.optim.Adam):
+    """``torch.optim.Adam(fused=True)`` with a lean ``step`` and ``zero_grad``.
+
+    At the DQN's sizes the stock step spends ~110 µs of its ~165 µs around the one fused kernel:
+    the hook and profiler wrapper torch puts on every ``step`` (~45 µs), option checks, state
+    look-ups and grouping the tensors by device and dtype; ``zero_grad`` takes ~25 µs. Per update
+    of ~1.3 ms that is a tenth. Here a step with every gradient present calls the two kernels
+    torch's ``_fused_adam`` calls, on the same state tensors, so results, ``state_dict`` and
+    checkpoints are the stock optimiser's (tests/test_learner_networks.py checks bit for bit);
+    the first step, which creates the state, and a parameter without a gradient go the stock way.
+    The price of skipping the wrapper: step hooks are refused, and torch's profiler does not see
+    an ``Optimizer.step`` record (its kernels it still does).
+    """
+
+    def __init__(self, params, lr: float) -> None:
+        super().__init__(params, lr=lr, fused=True)
+        if len(self.param_groups) != 1:
+            raise ValueError("FusedAdam takes one parameter group")
+        self._params: list[torch.Tensor] = self.param_groups[0]["params"]
+
+    def step(self, closure=None):  # noqa: ANN001, ANN201 - torch's signature
+        params, state = self._params, self.state
+        grads = [p.grad for p in params]
+        if closure is not None or len(state) != len(params) or any(g is None for g in grads):
+            return super().step(closure)
+        group = self.param_groups[0]
+        states = [state[p] for p in params]
+        steps = [s["step"] for s in states]
+        beta1, beta2 = group["betas"]
+        with torch.no_grad():
+            torch._foreach_add_(steps, 1)
+            torch._fused_adam_(
+                params, grads, [s["exp_avg"] for s in states], [s["exp_avg_sq"] for s in states],
+                [], steps, amsgrad=False, lr=group["lr"], beta1=beta1, beta2=beta2,
+                weight_decay=0.0, eps=group["eps"], maximize=False, grad_scale=None,
+                found_inf=None)
+        return None
+
+    step.hooked = True  # type: ignore[attr-defined]  # keeps torch from wrapping it (see above)
+
+    def zero_grad(self, set_to_none: bool = True) -> None:
+        if not set_to_none:
+            super().zero_grad(set_to_none=False)
+            return
+        for p in self._params:
+            p.grad = None
+
+    def register_step_pre_hook(self, hook):  # noqa: ANN001, ANN201
+        raise NotImplementedError("FusedAdam.step runs no hooks")
+
+    register_step_post_hook = register_step_pre_hook
+
+
+def adam(params, lr: float) -> FusedAdam:
     """Adam with the fused kernel: one pass over all parameters instead of several small ops per
     tensor. bench/update_bench.py: plain Adam costs 1.27x per DQN update, 1.13x per TD3 one."""
-    return torch.optim.Adam(params, lr=lr, fused=True)
+    return FusedAdam(params, lr)
 
 
 @torch.no_grad()
