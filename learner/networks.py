@@ -9,6 +9,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 
@@ -23,6 +24,14 @@ def mlp(in_size: int, hidden_sizes: Sequence[int], out_size: int) -> nn.Sequenti
     return nn.Sequential(*layers)
 
 
+def mlp_forward(net: nn.Sequential, x: torch.Tensor) -> torch.Tensor:
+    """``net(x)`` for an ``mlp``, op for op the same (so bit for bit), without calling each layer
+    as a module: nn.Module's call costs ~5 µs a layer, a sixth of a 4-row DQN forward."""
+    for layer in net:
+        x = torch.relu(x) if isinstance(layer, nn.ReLU) else F.linear(x, layer.weight, layer.bias)
+    return x
+
+
 class QNetwork(nn.Module):
     """obs -> one value per discrete action (DQN: 31 → 64 → 128 → 9)."""
 
@@ -31,7 +40,7 @@ class QNetwork(nn.Module):
         self.net = mlp(obs_size, hidden_sizes, n_actions)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.net(obs)
+        return mlp_forward(self.net, obs)
 
 
 class Actor(nn.Module):
@@ -42,7 +51,7 @@ class Actor(nn.Module):
         self.net = mlp(obs_size, hidden_sizes, action_size)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return torch.tanh(self.net(obs))
+        return torch.tanh(mlp_forward(self.net, obs))
 
 
 class Critic(nn.Module):
@@ -53,7 +62,7 @@ class Critic(nn.Module):
         self.net = mlp(obs_size + action_size, hidden_sizes, 1)
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        return self.net(torch.cat([obs, action], dim=1)).squeeze(1)
+        return mlp_forward(self.net, torch.cat([obs, action], dim=1)).squeeze(1)
 
 
 class FusedAdam(torch.optim.Adam):
