@@ -25,10 +25,15 @@ def mlp(in_size: int, hidden_sizes: Sequence[int], out_size: int) -> nn.Sequenti
 
 
 def mlp_forward(net: nn.Sequential, x: torch.Tensor) -> torch.Tensor:
-    """``net(x)`` for an ``mlp``, op for op the same (so bit for bit), without calling each layer
-    as a module: nn.Module's call costs ~5 µs a layer, a sixth of a 4-row DQN forward."""
-    for layer in net:
-        x = torch.relu(x) if isinstance(layer, nn.ReLU) else F.linear(x, layer.weight, layer.bias)
+    """``net(x)`` for an ``mlp``, op for op the same (so bit for bit), without nn.Module's calls.
+
+    Calling each layer as a module, and even reading ``layer.weight`` through nn.Module's
+    ``__getattr__``, costs more than the arithmetic of a 4-row DQN forward: 80 µs against 51 here
+    (bench/update_bench.py). The layers' own ``_parameters`` are read on every call, so a
+    ``load_state_dict`` or ``.to()`` is always seen."""
+    for layer in net._modules.values():
+        params = layer._parameters
+        x = F.linear(x, params["weight"], params["bias"]) if params else torch.relu(x)
     return x
 
 
