@@ -78,11 +78,11 @@ class DQN:
         c = self.config
         return max(c.epsilon_end, c.epsilon_start - c.epsilon_decay_per_step * self.learn_steps)
 
-    @torch.no_grad()
     def act(self, obs_raw: np.ndarray, explore: bool) -> np.ndarray:
         """(B, 31) raw observations -> (B,) int64 actions; each robot explores on its own."""
         obs = torch.from_numpy(scale_observations(obs_raw)).to(self.device)
-        actions = self.q(obs).argmax(dim=1).cpu().numpy()
+        with torch.no_grad():  # forward, not __call__: no hooks here, ~8 µs of a ~60 µs forward
+            actions = self.q.forward(obs).argmax(dim=1).cpu().numpy()
         if explore:
             random_actions = self.rng.integers(0, self.space.n, size=len(actions))
             explores = self.rng.random(len(actions)) < self.exploration()

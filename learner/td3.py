@@ -100,12 +100,12 @@ class TD3:
         """Std of the acting noise (constant), actor units."""
         return self.config.exploration_noise
 
-    @torch.no_grad()
     def act(self, obs_raw: np.ndarray, explore: bool) -> np.ndarray:
         """(B, 31) raw observations -> (B, 2) float32 actions in [-1, 1]; noise-free unless
         exploring."""
         obs = torch.from_numpy(scale_observations(obs_raw)).to(self.device)
-        actions = self.actor(obs).cpu().numpy()
+        with torch.no_grad():  # forward, not __call__: no hooks here (as DQN.act)
+            actions = self.actor.forward(obs).cpu().numpy()
         if explore:
             noise = self.rng.normal(0.0, self.config.exploration_noise, actions.shape)
             actions = np.clip(actions + noise, -1.0, 1.0).astype(np.float32)
