@@ -3,8 +3,12 @@
     python -m bench.update_bench [--quick]
 
 Prints, as medians:
-  * ms per update of DQN and TD3 with the fused Adam the learners use, against plain Adam, and
-    the ratio (TD3 timed over whole policy cycles, so the delayed actor step is averaged in);
+  * ms per update of DQN and TD3 with the learners' FusedAdam, against torch's own
+    ``Adam(fused=True)`` and plain Adam (TD3 timed over whole policy cycles, so the delayed actor
+    step is averaged in);
+  * where a DQN update's time goes: replay sample, TD target, forward + loss, backward (timed as
+    forward + loss + backward less forward + loss), optimiser step; and the 4-robot ``act``
+    (paper mode's per-tick acting) against the bare no-grad forward of the same 4 rows, its floor;
   * the choices inside an update: replay sampling by fancy indexing (kept) against gathering
     into preallocated arrays, and the foreach Polyak update (kept) against a per-tensor loop;
   * µs per batch-1 ``act`` (one robot), greedy and exploring.
@@ -20,6 +24,7 @@ from collections.abc import Callable
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 
 from learner.algorithms import make_algorithm
 from learner.networks import polyak_update
@@ -63,21 +68,23 @@ def filled_replay(continuous: bool, rng: np.random.Generator) -> ReplayBuffer:
     return replay
 
 
-def plain_adam(algo) -> None:
-    """Replace every optimiser of ``algo`` by an unfused Adam over the same parameters."""
+def swap_adam(algo, **options) -> None:
+    """Replace every optimiser of ``algo`` by torch's Adam(**options) over the same parameters."""
     for attr, opt in list(vars(algo).items()):
         if isinstance(opt, torch.optim.Optimizer):
             group = opt.param_groups[0]
-            setattr(algo, attr, torch.optim.Adam(group["params"], lr=group["lr"], fused=False))
+            setattr(algo, attr, torch.optim.Adam(group["params"], lr=group["lr"], **options))
 
 
 def bench_updates(name: str, replay: ReplayBuffer, calls: int, rounds: int) -> None:
     rng = np.random.default_rng(1)
     batches = [replay.sample(BATCH, rng) for _ in range(32)]
-    fused = make_algorithm(name, None, seed=0, device="cpu")
-    plain = make_algorithm(name, None, seed=0, device="cpu")
-    plain_adam(plain)
-    cycle = getattr(fused.config, "policy_delay", 1)  # updates per timed call
+    algos = {"ours": make_algorithm(name, None, seed=0, device="cpu"),
+             "torch fused": make_algorithm(name, None, seed=0, device="cpu"),
+             "plain": make_algorithm(name, None, seed=0, device="cpu")}
+    swap_adam(algos["torch fused"], fused=True)
+    swap_adam(algos["plain"], fused=False)
+    cycle = getattr(algos["ours"].config, "policy_delay", 1)  # updates per timed call
     counter = iter(range(10**9))
 
     def steps(algo) -> Callable[[], None]:
@@ -86,13 +93,58 @@ def bench_updates(name: str, replay: ReplayBuffer, calls: int, rounds: int) -> N
                 algo.update(batches[next(counter) % len(batches)])
         return run
 
-    for algo in (fused, plain):  # warm up allocator and kernels
+    for algo in algos.values():  # warm up allocator and kernels
         for _ in range(10):
             steps(algo)()
-    result = alternate({"fused": steps(fused), "plain": steps(plain)}, calls, rounds)
-    f_ms, p_ms = (result[k] / cycle * 1e3 for k in ("fused", "plain"))
-    print(f"{name:5s} update  Adam(fused=True) {f_ms:6.3f} ms   Adam {p_ms:6.3f} ms   "
-          f"plain/fused {p_ms / f_ms:4.2f}")
+    result = alternate({k: steps(a) for k, a in algos.items()}, calls, rounds)
+    ours, fused, plain = (result[k] / cycle * 1e3 for k in ("ours", "torch fused", "plain"))
+    print(f"{name:5s} update  FusedAdam {ours:6.3f} ms   Adam(fused=True) {fused:6.3f} ms   "
+          f"Adam {plain:6.3f} ms")
+
+
+def bench_dqn_parts(replay: ReplayBuffer, calls: int, rounds: int) -> None:
+    """The phases of ``DQN.update`` one by one, as it runs them, and acting against its floor."""
+    rng = np.random.default_rng(4)
+    dqn = make_algorithm("dqn", None, seed=0, device="cpu")
+    batch = replay.sample(BATCH, rng)
+    target = dqn.td_target(batch)
+
+    def forward_loss() -> torch.Tensor:
+        q = dqn.q(dqn.scale(batch.obs)).gather(1, batch.actions.unsqueeze(1)).squeeze(1)
+        return F.smooth_l1_loss(q, target)
+
+    def forward_loss_backward() -> None:
+        dqn.optimizer.zero_grad(set_to_none=True)
+        forward_loss().backward()
+
+    forward_loss_backward()  # gradients for the optimiser step to apply
+    parts = alternate({
+        "sample": lambda: replay.sample(BATCH, rng),
+        "target": lambda: dqn.td_target(batch),
+        "forward+loss": forward_loss,
+        "forward+loss+backward": forward_loss_backward,
+        "step": dqn.optimizer.step,
+        "update": lambda: dqn.update(batch),
+    }, calls, rounds)
+    us = {k: v * 1e6 for k, v in parts.items()}
+    backward = us["forward+loss+backward"] - us["forward+loss"]
+    print(f"DQN update, batch {BATCH}, µs: sample {us['sample']:5.0f} | target {us['target']:5.0f}"
+          f" | forward+loss {us['forward+loss']:5.0f} | backward {backward:5.0f} | step "
+          f"{us['step']:4.0f} | whole update {us['update']:5.0f} (sample not included)")
+
+    obs = np.random.default_rng(5).normal(size=(4, 31)).astype(np.float32)
+    scaled = torch.from_numpy(obs) * dqn.scale._inv_scale
+
+    @torch.no_grad()
+    def bare_forward() -> torch.Tensor:
+        return dqn.q.forward(scaled)
+
+    acting = alternate({"explore": lambda: dqn.act(obs, explore=True),
+                        "greedy": lambda: dqn.act(obs, explore=False),
+                        "bare": bare_forward}, calls, rounds)
+    print(f"DQN act, 4 robots, µs: exploring {acting['explore'] * 1e6:5.0f}   greedy "
+          f"{acting['greedy'] * 1e6:5.0f}   bare no-grad forward of the 4 rows "
+          f"{acting['bare'] * 1e6:5.0f}")
 
 
 def bench_choices(replay: ReplayBuffer, calls: int, rounds: int) -> None:
@@ -150,7 +202,9 @@ def main(argv: list[str] | None = None) -> None:
     print(f"torch {torch.__version__}, {torch.get_num_threads()} thread, batch {BATCH}, "
           f"medians of {rounds} alternating rounds x {calls} calls")
     rng = np.random.default_rng(0)
-    bench_updates("dqn", filled_replay(False, rng), calls * 4, rounds)
+    dqn_replay = filled_replay(False, rng)
+    bench_updates("dqn", dqn_replay, calls * 4, rounds)
+    bench_dqn_parts(dqn_replay, calls * 5, rounds)
     td3_replay = filled_replay(True, rng)
     bench_updates("td3", td3_replay, calls, rounds)
     bench_choices(td3_replay, calls * 10, rounds)
