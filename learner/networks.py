@@ -125,7 +125,8 @@ class FusedAdam(torch.optim.Adam):
 
 def adam(params, lr: float) -> FusedAdam:
     """Adam with the fused kernel: one pass over all parameters instead of several small ops per
-    tensor. bench/update_bench.py: plain Adam costs 1.27x per DQN update, 1.13x per TD3 one."""
+    tensor. bench/update_bench.py: a DQN update takes 1.05 ms with FusedAdam, 1.23 with torch's
+    Adam(fused=True), 1.57 with plain Adam; a TD3 one 11.1, 11.6 and 13.1 ms."""
     return FusedAdam(params, lr)
 
 
