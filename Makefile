@@ -2,7 +2,7 @@
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
-# The pinned CPU torch is installed first so that the open `torch>=2.2` range in
+# The pinned CPU torch is installed first so that the open `torch>=2.4` range in
 # pyproject.toml is already satisfied and pip never pulls a multi-GB CUDA build.
 TORCH_PIN := torch==2.13.0
 CONFIG ?= configs/default.yaml
