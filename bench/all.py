@@ -14,6 +14,7 @@ from bench import (
     protocol_bench,
     scaling_bench,
     sim_bench,
+    tick_profile,
     time_to_target,
     training_bench,
     update_bench,
@@ -26,8 +27,8 @@ FUZZ_SHORT = ["--messages", "5000"]
 def main() -> None:
     quick = ["--quick"] if "--quick" in sys.argv[1:] else []
     for bench, args in ((sim_bench, quick), (protocol_bench, quick), (update_bench, quick),
-                        (training_bench, quick), (scaling_bench, quick), (checkpoint_bench, quick),
-                        (fuzz_bench, [*FUZZ_SHORT, *quick]),
+                        (training_bench, quick), (tick_profile, quick), (scaling_bench, quick),
+                        (checkpoint_bench, quick), (fuzz_bench, [*FUZZ_SHORT, *quick]),
                         (time_to_target, quick)):
         print(f"\n== {bench.__name__} ==", flush=True)
         bench.main(args)
