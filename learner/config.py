@@ -80,6 +80,10 @@ class SimulatorPlan:
     restarts: int = 3
     """`tether run` starts a simulator that fails again, up to this many times per simulator;
     the learner re-issues the episodes it lost."""
+    pin_cpus: bool = False
+    """`tether run` keeps the learner on CPUs of its own and the simulators off them (Linux),
+    so that stepping really overlaps learning; for a machine that runs one study at a time
+    (tether/affinity.py)."""
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,7 @@ from typing import Any
 
 from learner.config import SimulatorPlan, load_config, resumed_config
 from learner.run_dir import ENDPOINT_FILE
+from tether.affinity import PinningError, Placement, pin, this_machine
 
 ENDPOINT_WAIT_S = 60.0
 SIM_EXIT_WAIT_S = 15.0
@@ -48,21 +49,28 @@ def run_experiment(
         learner_args = [*(["--config", config_path] if config_path else []), "--run-dir", str(run_dir)]
     for key, value in overrides.items():
         learner_args += ["--set", f"{key}={json.dumps(value)}"]
-    launch(learner_args, run_dir, config.sims)
+    try:
+        cpus = this_machine(config.training.torch_threads) if config.sims.pin_cpus else None
+    except PinningError as err:
+        raise LaunchError(str(err)) from None
+    launch(learner_args, run_dir, config.sims, cpus)
 
 
-def launch(learner_args: list[str], run_dir: Path, sims: SimulatorPlan) -> None:
-    """Run one learner (``python -m learner`` + args) and its simulators to the end."""
+def launch(learner_args: list[str], run_dir: Path, sims: SimulatorPlan,
+           cpus: Placement | None = None) -> None:
+    """Run one learner (``python -m learner`` + args) and its simulators to the end, each
+    pinned to its share of ``cpus`` when given."""
     children: dict[str, subprocess.Popen] = {}
     try:
         endpoint_file = run_dir / ENDPOINT_FILE
         stale = _identity(endpoint_file)  # a resumed run's old file, until the learner replaces it
-        children["learner"] = _start([sys.executable, "-m", "learner", *learner_args])
+        children["learner"] = _start([sys.executable, "-m", "learner", *learner_args],
+                                     cpus and cpus.learner)
         endpoint = _wait_for_endpoint(endpoint_file, children["learner"], stale)
 
         def start_sim(name: str) -> subprocess.Popen:
             return _start([sys.executable, "-m", "sim_server", "--endpoint", endpoint,
-                           "--envs", str(sims.envs), "--name", name])
+                           "--envs", str(sims.envs), "--name", name], cpus and cpus.sims)
 
         for k in range(sims.processes):
             children[f"sim-{k}"] = start_sim(f"sim-{k}")
@@ -75,9 +83,12 @@ def launch(learner_args: list[str], run_dir: Path, sims: SimulatorPlan) -> None:
         _stop(children.values())
 
 
-def _start(argv: list[str]) -> subprocess.Popen:
+def _start(argv: list[str], cpus: frozenset[int] | None) -> subprocess.Popen:
     """Children report on the launcher's stderr, so its stdout stays for results (eval's JSON)."""
-    return subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=sys.stderr)
+    child = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=sys.stderr)
+    if cpus:
+        pin(child.pid, cpus)
+    return child
 
 
 def _identity(path: Path) -> tuple[int, int] | None:
