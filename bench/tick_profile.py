@@ -6,14 +6,16 @@ Runs the learner in this process and one simulator process (one environment, 4 r
 update per tick, as the paper mode does) for one training episode, with wall-clock timers around
 the learner's parts: receiving, reading and checking the Steps, acting, storing transitions,
 writing and sending the Acts, replay sampling, the update, and waiting in poll for the
-simulator. Printed
-per tick in µs with each part's share; the baseline is the episode's whole tick (its wall time
-over its ticks), so the rest is what no timer covers.
+simulator. Printed per tick in µs with each part's share of the whole tick (the episode's wall
+time over its ticks), so the rest is what no timer covers. The default run is the baseline; a
+second run pins the two processes apart as `sims.pin_cpus` does (tether/affinity.py), on a
+machine with the CPUs for it, and the ratio of their ticks per second is printed.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import subprocess
 import sys
 import tempfile
@@ -25,7 +27,7 @@ from pathlib import Path
 import zmq
 
 from learner import server
-from learner.config import load_config
+from learner.config import ExperimentConfig, load_config
 from learner.dqn import DQN
 from learner.records import read_records
 from learner.replay import ReplayBuffer
@@ -34,6 +36,7 @@ from learner.run_dir import ENDPOINT_FILE
 from learner.server import LearnerServer
 from learner.td3 import TD3
 from learner.trainer import TrainingController
+from tether.affinity import PinningError, Placement, pin, this_machine
 
 ALGORITHMS = {"dqn": DQN, "td3": TD3}
 
@@ -87,13 +90,40 @@ def instrument(algo: str) -> Timers:
     return timers
 
 
-def start_simulator(run_dir: Path) -> subprocess.Popen:
+def start_simulator(run_dir: Path, cpus: frozenset[int] | None) -> subprocess.Popen:
     endpoint_file = run_dir / ENDPOINT_FILE
     while not endpoint_file.exists():
         time.sleep(0.05)
-    return subprocess.Popen([sys.executable, "-m", "sim_server", "--endpoint",
-                             endpoint_file.read_text().strip(), "--envs", "1"],
-                            stdout=subprocess.DEVNULL)
+    simulator = subprocess.Popen([sys.executable, "-m", "sim_server", "--endpoint",
+                                  endpoint_file.read_text().strip(), "--envs", "1"],
+                                 stdout=subprocess.DEVNULL)
+    if cpus:
+        pin(simulator.pid, cpus)
+    return simulator
+
+
+def profile(config: ExperimentConfig, timers: Timers, cpus: Placement | None) -> tuple[int, float]:
+    """One episode with the learner here and a simulator process; its ticks and wall time.
+    With ``cpus`` the two are pinned as `sims.pin_cpus` pins them."""
+    timers.totals.clear()
+    timers.running = False
+    everywhere = os.sched_getaffinity(0)
+    if cpus:
+        pin(0, cpus.learner)
+    try:
+        with tempfile.TemporaryDirectory(prefix="tether-profile-") as scratch:
+            run_dir = Path(scratch) / "run"
+            simulator: list[subprocess.Popen] = []
+            starter = threading.Thread(target=lambda: simulator.append(
+                start_simulator(run_dir, cpus and cpus.sims)))
+            starter.start()
+            learn(config, run_dir)
+            starter.join()
+            simulator[0].wait(timeout=60)
+            (record,) = read_records(run_dir)
+    finally:
+        pin(0, frozenset(everywhere))
+    return record["ticks"], record["wall_s"]
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -107,23 +137,29 @@ def main(argv: list[str] | None = None) -> None:
         "episodes.count": 1, "world.max_ticks": ticks, "progress_bar": False,
         "message_log": False, "training.tensorboard": False, "training.device": "cpu"})
     timers = instrument(args.algo)
-    with tempfile.TemporaryDirectory(prefix="tether-profile-") as scratch:
-        run_dir = Path(scratch) / "run"
-        simulator: list[subprocess.Popen] = []
-        starter = threading.Thread(target=lambda: simulator.append(start_simulator(run_dir)))
-        starter.start()
-        learn(config, run_dir)
-        starter.join()
-        simulator[0].wait(timeout=60)
-        (record,) = read_records(run_dir)
-    ticks, wall = record["ticks"], record["wall_s"]
-    print(f"tether paper-mode tick profile, {args.algo}: {ticks} ticks, {ticks / wall:.0f} "
-          f"ticks/s, {wall / ticks * 1e6:.0f} µs a tick (the baseline: 100 %)")
-    print(f"{'where the learner spends a tick':36s} {'µs':>6s} {'share':>6s}")
-    parts = sorted(timers.totals.items(), key=lambda item: -item[1])
-    parts.append(("the rest (no timer)", wall - sum(timers.totals.values())))
-    for label, seconds in parts:
-        print(f"{label:36s} {seconds / ticks * 1e6:6.0f} {seconds / wall:6.0%}")
+    runs = {"default": None}
+    try:
+        runs["sims.pin_cpus"] = this_machine(config.training.torch_threads)
+    except PinningError as err:
+        print(f"(no pinned run: {err})")
+    columns = {}
+    for name, cpus in runs.items():
+        ticks, wall = profile(config, timers, cpus)
+        parts = dict(timers.totals)
+        parts["the rest (no timer)"] = wall - sum(parts.values())
+        columns[name] = (ticks, wall, parts)
+    print(f"tether paper-mode tick profile, {args.algo}, one episode of {ticks} ticks; the "
+          f"baseline is the default run, µs a tick and share of the tick")
+    print(f"{'':36s}" + "".join(f" {name:>22s}" for name in columns))
+    print(f"{'ticks/s':36s}" + "".join(f" {t / w:22.0f}" for t, w, _ in columns.values()))
+    labels = sorted(columns["default"][2], key=lambda label: -columns["default"][2][label])
+    for label in labels:
+        print(f"{label:36s}" + "".join(f" {p[label] / t * 1e6:15.0f} {p[label] / w:6.0%}"
+                                       for t, w, p in columns.values()))
+    if len(columns) == 2:
+        (t0, w0, _), (t1, w1, _) = columns.values()
+        print(f"pinned / default ticks/s: {(t1 / w1) / (t0 / w0):.2f}")
+
 
 if __name__ == "__main__":
     main()
