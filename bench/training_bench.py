@@ -5,7 +5,9 @@
 For DQN and TD3 (4 robots, one simulator process with one environment, one update per tick):
 runs one training episode through `tether run` (real processes, loopback TCP) and reads its
 ticks per second from the episode record; then times the bare ``update`` of the same networks
-in this process. The ratio says how far the pipeline is from its own floor, the update.
+in this process. The ratio says how far the pipeline is from its own floor, the update. On a
+machine with the CPUs for it, the episode runs a second time with `sims.pin_cpus: true` (the
+learner and the simulator pinned apart), printed beside the default with the ratio.
 """
 
 from __future__ import annotations
@@ -20,18 +22,20 @@ import torch
 from bench.update_bench import BATCH, filled_replay, median_s
 from learner.algorithms import make_algorithm
 from learner.records import read_records
+from tether.affinity import PinningError, this_machine
 from tether.launch import run_experiment
 
 TICKS = {"dqn": 3000, "td3": 600}
 """Ticks of the one training episode per algorithm (TD3's update is ~10x dearer)."""
 
 
-def pipeline_ticks_per_s(name: str, ticks: int) -> float:
+def pipeline_ticks_per_s(name: str, ticks: int, pinned: bool = False) -> float:
     with tempfile.TemporaryDirectory(prefix="tether-bench-") as scratch:
         run_dir = Path(scratch) / "run"
         run_experiment(f"configs/{name}.yaml", {
             "episodes.count": 1, "world.max_ticks": ticks, "progress_bar": False,
-            "training.tensorboard": False, "training.device": "cpu"}, run_dir)
+            "training.tensorboard": False, "training.device": "cpu",
+            "sims.pin_cpus": pinned}, run_dir)
         (record,) = read_records(run_dir)
         return record["ticks"] / record["wall_s"]
 
@@ -52,11 +56,21 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     scale = 0.2 if args.quick else 1.0
     print("tether training bench: paper mode, 4 robots, 1 simulator x 1 env, 1 update per tick")
-    print(f"{'algo':5s} {'pipeline ticks/s':>17s} {'bare updates/s':>15s} {'pipeline/bare':>14s}")
+    try:
+        can_pin = bool(this_machine(learner_threads=1))
+    except PinningError:
+        can_pin = False
+    print(f"{'algo':5s} {'pipeline ticks/s':>17s} {'bare updates/s':>15s} {'pipeline/bare':>14s}"
+          + (f" {'pinned ticks/s':>15s} {'pinned/default':>15s}" if can_pin else ""))
     for name, ticks in TICKS.items():
-        pipeline = pipeline_ticks_per_s(name, max(200, int(ticks * scale)))
+        ticks = max(200, int(ticks * scale))
+        pipeline = pipeline_ticks_per_s(name, ticks)
         bare = bare_updates_per_s(name, calls=int(200 * scale) or 20)
-        print(f"{name:5s} {pipeline:17.0f} {bare:15.0f} {pipeline / bare:14.2f}")
+        line = f"{name:5s} {pipeline:17.0f} {bare:15.0f} {pipeline / bare:14.2f}"
+        if can_pin:
+            pinned = pipeline_ticks_per_s(name, ticks, pinned=True)
+            line += f" {pinned:15.0f} {pinned / pipeline:15.2f}"
+        print(line)
 
 
 if __name__ == "__main__":
