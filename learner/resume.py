@@ -13,10 +13,10 @@ Every ``training.checkpoint_every_episodes`` finished episodes the learner write
 Each file is written atomically and the resume point last, so a kill at any moment leaves the
 previous resume point and every file it names; then a ``checkpoint`` event (its time and the
 episodes it holds) goes to ``events.jsonl``, which is how a curve against wall-clock time, or
-bench/time_to_target.py, knows when each model existed. The point is taken right after an episode's
-record is written and before the next episodes are handed out: with one simulator of one
-environment (lockstep) nothing is in flight then, and the resumed run is the same run, bit for
-bit. With more environments, the episodes that were running are run again from their start.
+bench/time_to_target.py, knows when each model existed. The point is taken right after an
+episode's record is written and before the next episodes are handed out: with one simulator of
+one environment (lockstep) nothing is in flight then, and the resumed run is the same run, bit
+for bit. With more environments, the episodes that were running are run again from their start.
 """
 
 from __future__ import annotations
