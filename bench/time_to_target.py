@@ -10,7 +10,8 @@ MARGIN more checkpoints were written (greedy validation can trail the exploring 
 Then its checkpoints are validated in the order they were written, greedy on validation seeds
 as `tether select` does, starting at the first one whose 20-episode training window had
 reached 50 % (checkpoints before it are not tried: a conservative shortcut), and stopping at
-the first that reaches 90 %. The time to target is when that checkpoint was written
+the first that reaches 90 %; when no window reached 50 %, the last checkpoint is validated, to
+say how far the run got. The time to target is when that checkpoint was written
 (events.jsonl), counted from the start of `tether run`; validation runs after training, so it
 takes no time from it. The baseline of the same run is the fixed controller on the same
 validation seeds; the ratio is paper-mode time over throughput-mode time per method.
@@ -122,18 +123,26 @@ def first_validated(training: Training, episodes: int) -> dict[str, Any]:
     """Validate checkpoints in order from the first worth trying; the first at TARGET wins."""
     rates = window_rates(training.records)
     trained = load_config(training.run_dir / "config.yaml")
-    tried = []
-    for count in sorted(training.written_s):
-        rate = rates[count - 1] if count <= len(rates) else None
-        if not tried and (rate is None or rate < FIRST_TRIED):
-            continue
+    tried: list[dict[str, Any]] = []
+
+    def window(count: int) -> float | None:
+        return rates[count - 1] if count <= len(rates) else None
+
+    def validation(count: int) -> float:
         checkpoint = training.run_dir / CHECKPOINT_DIR / f"episode-{count:05d}.pt"
-        summary = validate(checkpoint, trained, episodes)
+        rate = validate(checkpoint, trained, episodes)["success_rate"]
         tried.append({"episodes": count, "written_s": round(training.written_s[count], 1),
-                      "training_window": rate, "validation": summary["success_rate"]})
+                      "training_window": window(count), "validation": rate})
         print(f"  checkpoint {count:5d} at {training.written_s[count] / 60:6.1f} min: "
-              f"validation {summary['success_rate']:.0%}", flush=True)
-        if summary["success_rate"] >= TARGET:
+              f"validation {rate:.0%}", flush=True)
+        return rate
+
+    written = sorted(training.written_s)
+    first = next((i for i, count in enumerate(written) if (window(count) or 0.0) >= FIRST_TRIED),
+                 None)
+    # No window reached FIRST_TRIED: the last checkpoint alone, to say how far the run got.
+    for count in written[first:] if first is not None else written[-1:]:
+        if validation(count) >= TARGET:
             finished = training.records[:count]
             return {"reached": True, "minutes": round(training.written_s[count] / 60, 1),
                     "episodes": count, "env_ticks": sum(r["ticks"] for r in finished),
