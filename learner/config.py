@@ -82,8 +82,8 @@ class SimulatorPlan:
     the learner re-issues the episodes it lost."""
     pin_cpus: bool = False
     """`tether run` keeps the learner on CPUs of its own and the simulators off them (Linux),
-    so that stepping really overlaps learning; for a machine that runs one study at a time
-    (tether/affinity.py)."""
+    so that stepping overlaps learning even when other work loads the machine; never for
+    several runs side by side (tether/affinity.py)."""
 
 
 @dataclass(frozen=True)
