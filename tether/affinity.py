@@ -4,8 +4,8 @@ After the learner sends its Acts it goes on to the learning update while the sim
 and the two should overlap. On the quiet 2-vCPU development VM they do; with other work on its
 cores Linux woke the simulator on the learner's CPU instead, so the two took turns: a ZeroMQ send
 from the learner took as long as the peer's work after it (596 µs median against 43 with the two
-pinned apart), and pinning gave 1.22-1.27x paper-mode ticks/s there, nothing on the quiet machine
-(docs/performance.md). Pinning is opt-in: runs started side by side would all pin their
+pinned apart), and pinning gave 1.22-1.27x paper-mode ticks/s there, 0.91-0.99x on the quiet
+machine (docs/performance.md). Pinning is opt-in: runs started side by side would all pin their
 learners to the same CPUs.
 """
 
