@@ -1,12 +1,12 @@
 """`sims.pin_cpus`: the learner on CPUs of its own, the simulators kept off them.
 
 After the learner sends its Acts it goes on to the learning update while the simulators step,
-and the two should overlap. On the quiet 2-vCPU development VM they do; with other work on its
-cores Linux woke the simulator on the learner's CPU instead, so the two took turns: a ZeroMQ send
-from the learner took as long as the peer's work after it (596 µs median against 43 with the two
-pinned apart), and pinning gave 1.22-1.27x paper-mode ticks/s there, 0.91-0.99x on the quiet
-machine (docs/performance.md). Pinning is opt-in: runs started side by side would all pin their
-learners to the same CPUs.
+and the two should overlap. On the quiet 2-vCPU development VM they do; with another training
+run on its cores a send from the learner took as long as a simulator tick (765 µs against 77
+with the two pinned apart, bench/tick_profile.py), most likely because Linux woke the simulator
+on the learner's CPU, and pinning gave 1.22-1.27x paper-mode ticks/s there, 0.91-0.99x on the
+quiet machine (docs/performance.md). Pinning is opt-in: runs started side by side would all pin
+their learners to the same CPUs.
 """
 
 from __future__ import annotations
