@@ -36,11 +36,14 @@ class ActRequest(NamedTuple):
     """bool (R,): the rows of running episodes (the simulator ignores the others)."""
     starts: np.ndarray
     """int (E + 1,): env e's robot rows are ``starts[e] : starts[e + 1]``."""
+    acting_envs: int
+    """How many envs act on this Step (the environment ticks it counts)."""
 
     @classmethod
     def of(cls, sim: str, step: Step) -> ActRequest:
-        return cls(sim, step, np.repeat(ACTING[step.status], step.robots),
-                   np.concatenate([[0], np.cumsum(step.robots)]))
+        envs_acting = ACTING[step.status]
+        return cls(sim, step, np.repeat(envs_acting, step.robots),
+                   np.concatenate([[0], np.cumsum(step.robots)]), int(envs_acting.sum()))
 
 
 class Controller(Protocol):

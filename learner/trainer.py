@@ -17,7 +17,7 @@ import numpy as np
 
 from learner.algorithms import Algorithm, Device, make_algorithm
 from learner.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from learner.controller import ACTING, ActRequest, on_acting_rows, status_mask
+from learner.controller import ActRequest, on_acting_rows, status_mask
 from learner.records import EpisodeRecord
 from learner.replay import ReplayBuffer
 from protocol.messages import EnvStatus, Step
@@ -90,9 +90,8 @@ class TrainingController:
         explore = functools.partial(self.algorithm.act, explore=True)
         acted = on_acting_rows(requests, explore, space.action_shape, space.action_dtype)
         wheels = []
-        for (sim, step, acting, starts), chosen in zip(requests, acted, strict=True):
+        for (sim, step, acting, starts, acting_envs), chosen in zip(requests, acted, strict=True):
             self._pending[sim] = Pending(starts, step.status, step.obs, chosen, step.alive)
-            acting_envs = int(ACTING[step.status].sum())
             self.env_ticks += acting_envs
             self._update_credit += acting_envs * self.updates_per_env_tick
             wheel = space.to_wheel_deltas(chosen)

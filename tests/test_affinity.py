@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 
 from learner.records import read_events
-from tether.affinity import PinningError, placement
 from tests.conftest import ROOT, tether
+from tether.affinity import PinningError, placement
 
 
 def test_the_learner_takes_the_first_cpus_and_the_simulators_share_the_rest():

@@ -54,8 +54,9 @@ def make_controller(tmp_path, name="dqn", updates=1.0, **overrides):
 
 def request(sim, step):
     """Built here, not by ActRequest.of, so that the test does not trust the server's tables."""
-    acting = np.repeat(np.isin(step.status, (F, R)), step.robots)
-    return ActRequest(sim, step, acting, np.concatenate([[0], np.cumsum(step.robots)]))
+    envs_acting = np.isin(step.status, (F, R))
+    return ActRequest(sim, step, np.repeat(envs_acting, step.robots),
+                      np.concatenate([[0], np.cumsum(step.robots)]), int(envs_acting.sum()))
 
 
 def feed(controller, sim, step):
