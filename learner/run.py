@@ -17,6 +17,7 @@ from learner.controller import Controller, GreedyPolicy, PolicyController
 from learner.director import Director
 from learner.metrics import ProgressSink, Sinks, TensorBoardSink
 from learner.policies import BaselinePolicy, RandomPolicy
+from learner.provenance import provenance
 from learner.records import EventWriter, RecordWriter, read_records, summarize
 from learner.replay import ReplayBuffer
 from learner.replay_journal import ReplayJournal
@@ -25,6 +26,7 @@ from learner.run_dir import (
     CONFIG_FILE,
     ENDPOINT_FILE,
     MESSAGE_LOG_FILE,
+    PROVENANCE_FILE,
     REPLAY_DIR,
     STATS_FILE,
     SUMMARY_FILE,
@@ -64,11 +66,14 @@ def learn(config: ExperimentConfig, run_dir: Path, *, resume: bool = False) -> d
     if not resume:
         prepare_run_dir(run_dir)
     write_text_atomically(run_dir / CONFIG_FILE, dump_config(config))
+    origin = provenance(to_dict(config))
+    write_text_atomically(run_dir / PROVENANCE_FILE, json.dumps(origin, indent=2) + "\n")
     controller = make_controller(config)
     director = Director(config.episodes, config.seed)
     stats: Counter[str] = Counter()
     trainer = controller if isinstance(controller, TrainingController) else None
     events = EventWriter(run_dir)
+    events.write("started", resume=resume, provenance=origin)
     journal = checkpointer = None
     if trainer is not None:
         if config.training.checkpoint_replay:
@@ -106,7 +111,7 @@ def learn(config: ExperimentConfig, run_dir: Path, *, resume: bool = False) -> d
         server.close()
         server.records.close()
         server.write_stats(run_dir / STATS_FILE)
-    summary = summarize(read_records(run_dir))
+    summary = summarize(read_records(run_dir)) | {"provenance": origin}
     write_text_atomically(run_dir / SUMMARY_FILE, json.dumps(summary, indent=2) + "\n")
     return summary
 

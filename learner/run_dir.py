@@ -23,6 +23,9 @@ REPLAY_DIR = "checkpoints/replay"
 """The replay memory's journal of chunks (learner.replay_journal)."""
 CONFIG_FILE = "config.yaml"
 STATS_FILE = "stats.json"
+PROVENANCE_FILE = "provenance.json"
+"""The commit, versions, machine and config hash of the learner that made the run
+(learner.provenance); rewritten when a resumed run starts again."""
 
 
 def prepare_run_dir(run_dir: Path) -> None:

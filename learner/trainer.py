@@ -17,6 +17,7 @@ import numpy as np
 
 from learner.algorithms import Algorithm, Device, make_algorithm
 from learner.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from learner.provenance import provenance
 from learner.controller import ActRequest, on_acting_rows, status_mask
 from learner.records import EpisodeRecord
 from learner.replay import ReplayBuffer
@@ -129,6 +130,7 @@ class TrainingController:
             "config": self.config_data,
             "episodes": self.episodes,
             "env_ticks": self.env_ticks,
+            "provenance": provenance(self.config_data),
         })
 
     def state_dict(self) -> dict[str, Any]:

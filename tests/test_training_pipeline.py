@@ -6,6 +6,8 @@ import json
 
 import pytest
 
+from learner.checkpoint import load_checkpoint
+from learner.provenance import config_hash
 from learner.records import read_events, read_records
 from learner.trainer import load_trained
 from tests.conftest import tether
@@ -30,6 +32,9 @@ def test_train_checkpoint_select_and_evaluate(tmp_path, algorithm):
                                                               for c in (1, 2, 3)]
     assert written[0]["time"] <= written[1]["time"] <= written[2]["time"]
     assert (run_dir / "tensorboard").is_dir()
+    origin = json.loads((run_dir / "provenance.json").read_text())
+    assert origin == load_checkpoint(checkpoints[-1])["provenance"]
+    assert origin["config_sha256"] == config_hash(load_checkpoint(checkpoints[-1])["config"])
 
     choice = json.loads(tether("select", str(run_dir), "--episodes", "2", "--every", "2").stdout)
     assert [t["checkpoint"] for t in choice["tried"]] == ["episode-00001.pt", "episode-00003.pt"]
@@ -42,6 +47,7 @@ def test_train_checkpoint_select_and_evaluate(tmp_path, algorithm):
     summary = json.loads(tether("eval", "--config", str(short), "--checkpoint",
                                 str(run_dir / "best.pt"), "--robots", "3", "--episodes", "2").stdout)
     assert summary["episodes"] == 2 and summary["mean_ticks"] <= 60
+    assert summary["provenance"]["code"] == origin["code"]
 
     tether("plot", str(run_dir))
     assert (run_dir / "curves.png").read_bytes()[:4] == b"\x89PNG"
