@@ -17,8 +17,8 @@ import numpy as np
 
 from learner.algorithms import Algorithm, Device, make_algorithm
 from learner.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from learner.provenance import provenance
 from learner.controller import ActRequest, on_acting_rows, status_mask
+from learner.provenance import provenance
 from learner.records import EpisodeRecord
 from learner.replay import ReplayBuffer
 from protocol.messages import EnvStatus, Step

@@ -17,10 +17,12 @@ from typing import Any
 from learner.config import ExperimentConfig, load_config
 from learner.run_dir import CHECKPOINT_DIR, MODEL_CHECKPOINT_GLOB, SUMMARY_FILE
 from protocol.schema import to_dict
+from protocol.world import WorldSettings
 from tether.launch import run_experiment
 
-ENVS_MAX = 16
-"""Environments per simulator in an evaluation: episodes are independent of the batching."""
+ENVS_MAX = 64
+"""Environments per simulator in an evaluation: episodes are independent of the batching, and
+a wide batch makes a 500-episode test a few waves of episodes instead of dozens."""
 BEST_FILE = "best.pt"
 SELECTION_FILE = "selection.json"
 
@@ -39,22 +41,33 @@ def evaluate(overrides: dict[str, Any], config_path: str | None = None,
         return json.loads((target / SUMMARY_FILE).read_text())
 
 
+def evaluate_checkpoint(checkpoint: Path, world: WorldSettings, episodes: dict[str, Any],
+                        count: int, stream: str, run_dir: Path | None = None,
+                        **settings: Any) -> dict[str, Any]:
+    """Greedy summary of ``checkpoint`` on ``count`` episodes of seed ``stream`` in ``world``;
+    ``episodes`` sets `episodes.*` keys (robots, scenario, ...), ``settings`` other keys."""
+    return evaluate({
+        "checkpoint": str(checkpoint),
+        "episodes.count": count,
+        "episodes.seed_stream": stream,
+        "world": to_dict(world),
+        **{f"episodes.{key}": value for key, value in episodes.items()},
+        **settings,
+    }, run_dir=run_dir)
+
+
 def validate(checkpoint: Path, trained: ExperimentConfig, episodes: int) -> dict[str, Any]:
     """Greedy summary of ``checkpoint`` on ``episodes`` validation seeds of the episodes it was
     trained on (at the end of a gate curriculum, the final opening)."""
     plan = trained.episodes
-    return evaluate({
-        "checkpoint": str(checkpoint),
-        "episodes.count": episodes,
-        "episodes.robots": plan.robots,
-        "episodes.scenario": plan.scenario,
-        "episodes.obstacles": plan.obstacles,
-        "episodes.gate_opening_m": plan.gate_curriculum.end_m if plan.gate_curriculum.enabled
+    return evaluate_checkpoint(checkpoint, trained.world, {
+        "robots": plan.robots,
+        "scenario": plan.scenario,
+        "obstacles": plan.obstacles,
+        "gate_opening_m": plan.gate_curriculum.end_m if plan.gate_curriculum.enabled
         else plan.gate_opening_m,
-        "episodes.failure_max_fraction": plan.failure_max_fraction,
-        "episodes.seed_stream": "validation",
-        "world": to_dict(trained.world),
-    })
+        "failure_max_fraction": plan.failure_max_fraction,
+    }, episodes, "validation")
 
 
 def select_best(run_dir: Path, episodes: int, every: int = 1,

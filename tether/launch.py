@@ -22,6 +22,7 @@ from typing import Any
 from learner.config import SimulatorPlan, load_config, resumed_config
 from learner.run_dir import ENDPOINT_FILE
 from tether.affinity import PinningError, Placement, pin, this_machine
+from tether.lifetime import end_with_parent
 
 ENDPOINT_WAIT_S = 60.0
 SIM_EXIT_WAIT_S = 15.0
@@ -84,8 +85,10 @@ def launch(learner_args: list[str], run_dir: Path, sims: SimulatorPlan,
 
 
 def _start(argv: list[str], cpus: frozenset[int] | None) -> subprocess.Popen:
-    """Children report on the launcher's stderr, so its stdout stays for results (eval's JSON)."""
-    child = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=sys.stderr)
+    """Children report on the launcher's stderr, so its stdout stays for results (eval's JSON);
+    they end with the launcher even when it is killed outright (tether.lifetime)."""
+    child = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=sys.stderr,
+                             preexec_fn=end_with_parent)
     if cpus:
         pin(child.pid, cpus)
     return child
