@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 import zmq
 
-from learner.records import read_records
+from learner.records import read_events, read_records
 from protocol.codec import decode, encode
 from protocol.log import MessageLogReader, MessageLogWriter
 from protocol.messages import PROTOCOL_VERSION, Act, EnvStatus, Error, Goodbye, Hello, Step, Welcome
@@ -26,6 +26,7 @@ from protocol.world import EpisodeSpec, WorldSettings
 from sim_server.vec_env import VecEnv
 from tests.conftest import ROOT, tether, wait_for_file
 from tests.fake_learner import FakeLearner
+from tests.observe import wait_for_event, wait_until_mid_episode
 
 SHORT = ["--set", "world.max_ticks=150", "--set", "episodes.robots=3"]
 
@@ -185,7 +186,7 @@ def simulator_socket(learner_process):
 def test_a_silent_simulators_episode_is_handed_out_again(simulator_socket):
     process, run_dir, connect = simulator_socket("episodes.count=1", "idle_timeout_s=1")
     (spec,) = connect("silent")(VecEnv(1, WorldSettings()).initial()).resets
-    time.sleep(1.5)  # past the learner's idle timeout
+    wait_for_event(run_dir, "episode_aborted", process, sim="silent", episode=0)  # dropped
     (again,) = connect("next")(VecEnv(1, WorldSettings()).initial()).resets
     assert again.seed == spec.seed
     process.terminate()
@@ -368,7 +369,9 @@ def test_a_simulator_killed_mid_episode_costs_only_its_unfinished_episode(learne
                               "--name", name], cwd=ROOT, stdout=subprocess.DEVNULL,
                              stderr=subprocess.DEVNULL) for name in ("doomed", "steady")]
     try:
-        time.sleep(3)  # both joined and mid-episode: 2 robots need ~2,000 ticks to the goal
+        # Mid-episode by the message log: 2 robots need ~2,000 ticks to the goal, so the episode
+        # is still running when the kill lands a moment later.
+        spec = wait_until_mid_episode(run_dir, "doomed", process, *sims)
         sims[0].send_signal(signal.SIGKILL)
         assert process.wait(timeout=120) == 0
     finally:
@@ -380,3 +383,6 @@ def test_a_simulator_killed_mid_episode_costs_only_its_unfinished_episode(learne
     assert {r["sim"] for r in records} <= {"doomed", "steady"}
     stats = json.loads((run_dir / "stats.json").read_text())
     assert stats["episodes_aborted"] == 1 and stats["episodes_finished"] == 3
+    (aborted,) = [e for e in read_events(run_dir) if e["event"] == "episode_aborted"]
+    assert (aborted["sim"], aborted["seed"]) == ("doomed", spec.seed)
+    assert next(r for r in records if r["episode"] == aborted["episode"])["sim"] == "steady"

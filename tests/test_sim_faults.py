@@ -7,10 +7,10 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 from learner.records import read_events, read_records
 from tests.conftest import ROOT, tether
+from tests.observe import wait_for_event, wait_until_mid_episode
 
 
 def test_a_killed_simulator_is_started_again_and_the_run_completes(tmp_path):
@@ -22,12 +22,9 @@ def test_a_killed_simulator_is_started_again_and_the_run_completes(tmp_path):
         cwd=ROOT, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
         text=True)
     try:
-        deadline = time.monotonic() + 60
-        while not [e for e in read_events(run_dir) if e["event"] == "joined"]:
-            assert time.monotonic() < deadline and launcher.poll() is None, "no simulator joined"
-            time.sleep(0.02)
-        time.sleep(1.0)  # mid-episode: 2 robots need ~2,000 ticks to reach the goal
-        first = next(e for e in read_events(run_dir) if e["event"] == "joined")
+        first = wait_for_event(run_dir, "joined", launcher)
+        # 2 robots need ~2,000 ticks to reach the goal: still mid-episode when the kill lands.
+        wait_until_mid_episode(run_dir, first["sim"], launcher)
         os.kill(first["pid"], signal.SIGKILL)
         _, stderr = launcher.communicate(timeout=180)
     finally:
@@ -47,23 +44,30 @@ def test_a_killed_simulator_is_started_again_and_the_run_completes(tmp_path):
 
 
 def test_a_second_live_simulator_of_the_same_name_is_refused(learner_process):
+    # The learner holds its episodes until two simulators have joined, so the first stays live
+    # (stepping idle) however long the second takes to start: no race with a finished run.
     process, endpoint, run_dir = learner_process(
-        "episodes.count=1", "episodes.robots=2", "world.max_ticks=600")
-    first = subprocess.Popen([sys.executable, "-m", "sim_server", "--endpoint", endpoint,
+        "episodes.count=1", "episodes.robots=2", "world.max_ticks=600", "sims.processes=2")
+    sims = [subprocess.Popen([sys.executable, "-m", "sim_server", "--endpoint", endpoint,
                               "--name", "twin"], cwd=ROOT, stdout=subprocess.DEVNULL,
-                             stderr=subprocess.PIPE, text=True)
+                             stderr=subprocess.PIPE, text=True)]
     try:
-        deadline = time.monotonic() + 60
-        while not read_events(run_dir):
-            assert time.monotonic() < deadline and first.poll() is None, "the first never joined"
-            time.sleep(0.02)
+        wait_for_event(run_dir, "joined", process, *sims, sim="twin")
         second = tether("sim", "--endpoint", endpoint, "--name", "twin", "--rejoin", "0",
                         check=False, timeout=60)
         assert second.returncode == 2
         assert "'twin' is the name of a live simulator" in second.stderr
-        assert first.wait(timeout=120) == 0, first.stderr.read()  # served on, undisturbed
+        sims.append(subprocess.Popen([sys.executable, "-m", "sim_server", "--endpoint", endpoint,
+                                      "--name", "other"], cwd=ROOT, stdout=subprocess.DEVNULL,
+                                     stderr=subprocess.PIPE, text=True))
+        for sim in sims:  # served on, undisturbed, to the end of the run
+            assert sim.wait(timeout=120) == 0, sim.stderr.read()
     finally:
-        if first.poll() is None:
-            first.kill()
+        for sim in sims:
+            if sim.poll() is None:
+                sim.kill()
     assert process.wait(timeout=30) == 0
-    assert [e["event"] for e in read_events(run_dir)] == ["joined", "left"]
+    events = [(e["event"], e["sim"], e.get("why")) for e in read_events(run_dir)
+              if e["event"] in ("joined", "left")]
+    assert sorted(events) == [("joined", "other", None), ("joined", "twin", None),
+                              ("left", "other", "run complete"), ("left", "twin", "run complete")]
