@@ -28,20 +28,34 @@ GOAL_COLOUR = "tab:green"
 def render_trajectory(out: Path | str, *, cylinder: np.ndarray, robots: np.ndarray,
                       goal: np.ndarray, obstacles: np.ndarray, walls: np.ndarray,
                       title: str = "", success_radius_m: float = 2.0) -> None:
-    """Write a PNG of one episode to ``out``.
-
-    cylinder (T, 3) and robots (T, N, 3): x, y (m), angle (rad) every tick; goal (2,);
-    obstacles (K, 3): discs x, y, radius; walls (W, 5): boxes cx, cy, half_w, half_h, angle.
-    The title should say how the episode ended (success, ticks).
-    """
+    """Write a PNG of one episode to ``out`` (arrays as ``draw_episode`` takes them). The title
+    should say how the episode ended (success, ticks)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=FIGURE_SIZE_IN, dpi=DPI)
+    draw_episode(ax, cylinder=cylinder, robots=robots, goal=goal, obstacles=obstacles,
+                 walls=walls, success_radius_m=success_radius_m)
+    ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(out)
+    plt.close(fig)
+
+
+def draw_episode(ax, *, cylinder: np.ndarray, robots: np.ndarray, goal: np.ndarray,
+                 obstacles: np.ndarray, walls: np.ndarray, success_radius_m: float = 2.0,
+                 legend: bool = True) -> None:
+    """Draw one episode onto matplotlib axes ``ax``.
+
+    cylinder (T, 3) and robots (T, N, 3): x, y (m), angle (rad) every tick; goal (2,);
+    obstacles (K, 3): discs x, y, radius; walls (W, 5): boxes cx, cy, half_w, half_h, angle.
+    """
+    import matplotlib
     from matplotlib.patches import Circle, Rectangle
 
     cylinder, robots = np.asarray(cylinder), np.asarray(robots)
-    fig, ax = plt.subplots(figsize=FIGURE_SIZE_IN, dpi=DPI)
     ax.add_patch(Rectangle((-ARENA_HALF_LENGTH_M, -ARENA_HALF_WIDTH_M), 2 * ARENA_HALF_LENGTH_M,
                            2 * ARENA_HALF_WIDTH_M, fill=False, edgecolor=WALL_COLOUR))
     for cx, cy, half_w, half_h, angle in np.asarray(walls).reshape(-1, 5):
@@ -54,7 +68,7 @@ def render_trajectory(out: Path | str, *, cylinder: np.ndarray, robots: np.ndarr
                         edgecolor=GOAL_COLOUR, label=f"success radius {success_radius_m:g} m"))
     ax.plot(*goal, marker="*", markersize=16, color=GOAL_COLOUR, linestyle="none", label="goal")
 
-    colours = plt.get_cmap("tab10")
+    colours = matplotlib.colormaps["tab10"]
     for robot in range(robots.shape[1] if robots.ndim == 3 else 0):
         path = robots[:, robot, :2]
         colour = colours(robot % 10)
@@ -75,8 +89,5 @@ def render_trajectory(out: Path | str, *, cylinder: np.ndarray, robots: np.ndarr
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title(title)
-    ax.legend(loc="upper left", fontsize=8, framealpha=0.8)
-    fig.tight_layout()
-    fig.savefig(out)
-    plt.close(fig)
+    if legend:
+        ax.legend(loc="upper left", fontsize=8, framealpha=0.8)
