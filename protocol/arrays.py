@@ -84,6 +84,9 @@ def unpack_array(obj: Any, name: str, code: str, shape: Shape) -> np.ndarray:
     if count == 0 and math.prod(filter(None, dims)) > MAX_ELEMENTS:
         raise ArrayError(f"{name}: shape {got} has more than {MAX_ELEMENTS} elements")
     dtype = DTYPES[code]
+    if type(data) is str:
+        raise ArrayError(f"{name}.data: a msgpack str where bin is expected (pack with "
+                         f"use_bin_type=True)")
     if type(data) is not bytes or len(data) != count * dtype.itemsize:
         size = f"{len(data)} bytes" if type(data) is bytes else type(data).__name__
         raise ArrayError(

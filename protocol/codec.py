@@ -154,12 +154,37 @@ def _unpack(data: bytes, max_bytes: int) -> Any:
             max_map_len=_MAX_MAP_LEN,
             max_ext_len=0,
         )
+    except UnicodeDecodeError:
+        raise ProtocolError("malformed", _not_utf8(data)) from None
     except ValueError as err:  # msgpack's errors (ExtraData, FormatError, ...) are ValueErrors
         text = str(err) or type(err).__name__
         over = "exceeds max_" in text and "max_ext_len" not in text
         raise ProtocolError(
             "too_large" if over else "malformed", f"message: not a valid msgpack frame ({text})"
         ) from None
+
+
+def _not_utf8(data: bytes) -> str:
+    """Name the field whose msgpack str is not UTF-8: most likely bytes packed without bin types
+    (``use_bin_type=False``), so that an array's data arrives as a str. Runs only on refusal."""
+    try:
+        body = msgpack.unpackb(data, raw=True, max_bin_len=len(data), max_str_len=len(data),
+                               max_array_len=MAX_ENVS, max_map_len=_MAX_MAP_LEN, max_ext_len=0)
+    except ValueError:
+        body = None
+    kind = body.get(b"type") if type(body) is dict else None
+    for key, value in body.items() if type(body) is dict else ():
+        inner = value.get(b"data") if type(value) is dict else value
+        if type(inner) is bytes:
+            try:
+                inner.decode()
+            except UnicodeDecodeError:
+                where = ".data" if inner is not value else ""
+                name = f"{kind.decode(errors='replace') if type(kind) is bytes else 'message'}."
+                field = key.decode(errors="replace") if type(key) is bytes else repr(key)
+                return (f"{name}{field}{where}: a msgpack str that is not "
+                        f"UTF-8; bytes travel as bin (pack with use_bin_type=True)")
+    return "message: a msgpack str that is not UTF-8; bytes travel as bin (use_bin_type=True)"
 
 
 def _envelope(body: Any) -> str:
