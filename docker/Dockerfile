@@ -1,4 +1,5 @@
-# One image for both processes: `tether learn` and `tether sim` pick the role.
+# One image for every service: `tether learn`, `tether sim` and `tether study` pick the role
+# (docker/compose.yaml, docs/docker.md).
 FROM python:3.11-slim
 WORKDIR /tether
 # The CPU build of torch first, so the open `torch>=2.4` requirement is already met.
@@ -8,6 +9,8 @@ COPY protocol protocol
 COPY sim_server sim_server
 COPY learner learner
 COPY tether tether
+# The `study` extra (Ray) for `tether study`; the learner and simulators do not need it.
+RUN pip install --no-cache-dir '.[study]'
 COPY configs configs
-RUN pip install --no-cache-dir .
+COPY docker/learner-entrypoint.sh docker/
 ENTRYPOINT ["tether"]
