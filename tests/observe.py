@@ -38,6 +38,16 @@ def wait_for_event(run_dir: Path, event: str, *processes: subprocess.Popen, time
         time.sleep(0.02)
 
 
+def wait_for_path(path: Path, *processes: subprocess.Popen, timeout: float = 60.0) -> None:
+    """Return once ``path`` exists (the learner writes its files whole, by rename)."""
+    deadline = time.monotonic() + timeout
+    while not path.exists():
+        _alive(processes, f"{path} was written")
+        if time.monotonic() > deadline:
+            raise AssertionError(f"{path} not written in {timeout} s")
+        time.sleep(0.02)
+
+
 class LiveMessageLog:
     """Follows a learner's message log (protocol.log) while the learner writes it: each
     ``records()`` call returns the whole records flushed since the last one."""
