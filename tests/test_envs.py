@@ -100,7 +100,8 @@ def test_observations_and_state_stay_in_their_spaces(scenario):
         assert env.state_space.contains(env.state())
         obs, *_ = env.step({a: int(rng.integers(9)) for a in env.agents})
     frame = env.render()
-    assert frame.dtype == np.uint8 and frame.shape[2] == 3 and len(np.unique(frame.reshape(-1, 3), axis=0)) > 4
+    colours = np.unique(frame.reshape(-1, 3), axis=0)
+    assert frame.dtype == np.uint8 and frame.shape[2] == 3 and len(colours) > 4
 
 
 def test_state_size_is_fixed_by_the_config():

@@ -12,8 +12,9 @@ from tests.conftest import ROOT
 
 
 @pytest.mark.parametrize(("modules", "forbidden"), [
-    ("protocol.codec, protocol.log, protocol.security", ("torch", "Box2D")),
-    ("sim_server.client, sim_server.vec_env, sim_server.render, tether.cli", ("torch",)),
+    ("protocol.codec, protocol.log, protocol.security, protocol.actions", ("torch", "Box2D")),
+    ("sim_server.client, sim_server.vec_env, sim_server.render, tether.cli, tether.envs",
+     ("torch",)),
     ("learner.run, learner.trainer, learner.server", ("Box2D",)),
 ])
 def test_packages_import_only_their_own_world(modules, forbidden):
