@@ -12,11 +12,10 @@ from typing import Protocol
 import numpy as np
 
 from protocol.messages import OBS_SIZE
+from protocol.world import WHEEL_SPEED_MAX_CM_S
 
 GOAL_ANGLE = 1
 WHEEL_LEFT, WHEEL_RIGHT = 2, 3
-WHEEL_SPEED_MAX_CM_S = 10.0
-"""Wheel speeds saturate here in the simulator (SPEC §1); the controller aims at most this fast."""
 
 
 class Policy(Protocol):

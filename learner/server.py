@@ -24,6 +24,7 @@ from learner.controller import ActRequest, Controller
 from learner.director import Director
 from learner.metrics import Sinks
 from learner.records import EpisodeRecord, EventWriter
+from learner.step_checks import EnvTrack, ImplausibleStep, check_step
 from protocol.codec import TRANSPORT_LIMIT_BYTES, ProtocolError, decode, encode
 from protocol.log import MessageLogWriter
 from protocol.messages import Act, EnvStatus, Error, Goodbye, Hello, Step, Welcome
@@ -57,6 +58,8 @@ class SimSession:
     next_seq: int = 0
     last_seen: float = 0.0
     episodes: list[Episode | None] = field(default_factory=list)
+    track: EnvTrack = field(default_factory=lambda: EnvTrack.of(0))
+    """What its envs' Steps said so far, for the meaning checks (learner.step_checks)."""
 
 
 class LearnerServer:
@@ -178,6 +181,8 @@ class LearnerServer:
             reply = self._handle(identity, message)
         except ProtocolError as err:
             self.stats[f"errors.{err.code}"] += 1
+            if isinstance(err, ImplausibleStep):
+                self.stats[f"step_checks.{err.rule}"] += 1
             reply = err.to_message()
         self._send(identity, reply)
 
@@ -226,6 +231,7 @@ class LearnerServer:
                 pid=message.pid,
                 last_seen=now,
                 episodes=[None] * message.n_envs,
+                track=EnvTrack.of(message.n_envs),
             )
             return Welcome(run_id=self.run_id, world=self.world)
         if session is None:
@@ -253,7 +259,8 @@ class LearnerServer:
             self._abort_session(identity, "replaced by a new process of the same name")
 
     def _check_step(self, session: SimSession, step: Step) -> None:
-        """Refuse a Step out of turn or of the wrong shape before anything acts on it."""
+        """Refuse a Step out of turn, of the wrong shape or saying what no world does, before
+        anything acts on it; a refused Step leaves the session as it was (its seq is still due)."""
         if step.seq != session.next_seq:
             raise ProtocolError(
                 "out_of_turn", f"step.seq: expected {session.next_seq}, got {step.seq}", step.seq
@@ -265,6 +272,7 @@ class LearnerServer:
                 step.seq,
             )
         self._check_layout(session, step)
+        check_step(step, session.track, self.world)
         session.next_seq = step.seq + 1
 
     def _conclude_step(self, identity: bytes, session: SimSession, request: ActRequest,
@@ -347,6 +355,7 @@ class LearnerServer:
                 break
             index, spec = handed
             session.episodes[env] = Episode(index=index, spec=spec, started=time.monotonic())
+            session.track.started(spec)
             resets.append(spec)
         return resets
 

@@ -118,6 +118,8 @@ ERROR_CODES = (
     "version",  # protocol version mismatch
     "out_of_turn",  # valid message that the receiver did not expect now (e.g. stale seq)
     "unknown_peer",  # a Step from a simulator that never said Hello
+    "bad_episode",  # a valid Step whose episode contradicts what the learner started or saw
+    "bad_value",  # a valid Step holding a value the world cannot produce (learner/step_checks.py)
 )
 
 Message = Hello | Welcome | Step | Act | Error | Goodbye

@@ -18,6 +18,11 @@ GATE_MIN_OPENING_M = 4.0
 GATE_OPEN_M = 10.0
 MAX_ROBOTS_PER_ENV = 64
 MAX_OBSTACLES = 64
+ATTACH_RADIUS_M = 0.6
+"""Distance from the cylinder centre to an attached robot's centre, m (SPEC §1). A wire fact:
+the learner refuses a Step whose live robot is elsewhere (learner/step_checks.py)."""
+WHEEL_SPEED_MAX_CM_S = 10.0
+"""The wheels' speed limit, cm/s (SPEC §1): an observed wheel speed is never beyond it."""
 
 
 @dataclass(frozen=True)

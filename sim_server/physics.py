@@ -29,6 +29,8 @@ from __future__ import annotations
 
 import math
 
+from protocol.world import ATTACH_RADIUS_M, WHEEL_SPEED_MAX_CM_S  # noqa: F401 (re-exported)
+
 # --- time -------------------------------------------------------------------------------------
 TICK_S = 0.1
 """Control tick, s: 10 ticks per simulated second, as ARGoS (SPEC §1)."""
@@ -74,8 +76,8 @@ ROBOT_MASS_KG = 1.6
 """Foot-bot mass, kg (SPEC §1)."""
 AXLE_M = 0.14
 """Distance between the two wheels, m (SPEC §1)."""
-WHEEL_SPEED_MAX_CM_S = 10.0
-"""Each wheel speed is clamped to ± this, cm/s (SPEC §1)."""
+# WHEEL_SPEED_MAX_CM_S: each wheel speed is clamped to ± this, cm/s (SPEC §1); protocol.world
+# holds it, as the learner checks observed wheel speeds against it.
 ROBOT_TRACTION_FORCE_N = 15.0
 """Calibration: the most force the wheels can exert on the floor, N: ARGoS's 2-D foot-bot model
 drives its control body with this maximum force (FOOTBOT_MAX_FORCE = 15 N)."""
@@ -84,8 +86,8 @@ ROBOT_TRACTION_TORQUE_N_M = ROBOT_TRACTION_FORCE_N * AXLE_M / 2.0
 force shared by two wheels half an axle from the centre, F_t·axle/2 = 1.05 N·m. Turning an
 attached robot only has to overcome its own inertia (its base turns freely on the gripper), so
 this bound is never reached in practice."""
-ATTACH_RADIUS_M = 0.6
-"""Distance from the cylinder centre to an attached robot's centre, m (SPEC §1)."""
+# ATTACH_RADIUS_M: the attached robots' distance from the cylinder centre, m (SPEC §1), is in
+# protocol.world: the learner checks it.
 CONTACT_FRICTION = 0.2
 """Coulomb friction between two touching bodies (cylinder, robots, walls, obstacles), unitless:
 Box2D's default. It only matters when bodies rub against each other or against obstacles."""

@@ -1,0 +1,374 @@
+"""What a Step means, checked before the learner acts on it (docs/protocol.md, "What a Step
+must mean").
+
+The codec checks a Step's shape: keys, dtypes, lengths, finite floats. A buggy or foreign
+simulator can still send a well-formed Step that no world produces: a tick going backwards, an
+episode running past ``max_ticks``, a success with the cylinder far from the goal, an angle of
+4 rad. Stored, such transitions poison the replay memory for the rest of the run. Each rule
+below is one function over what the learner knows (the episodes it started, the ticks it saw,
+the world settings it sent) and the Step itself; it returns None, or a detail naming the field.
+The first rule broken refuses the whole Step with an ``ImplausibleStep``: a typed ``Error``
+(``bad_episode`` or ``bad_value``), counted by rule, with nothing of the Step stored.
+
+The Step handling is a hot path, so every rule is a few numpy operations over the whole batch;
+Python runs per env or per row only to name what a broken rule found.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from protocol.codec import ProtocolError
+from protocol.messages import EnvStatus, Step
+from protocol.world import ATTACH_RADIUS_M, WHEEL_SPEED_MAX_CM_S, EpisodeSpec, WorldSettings
+
+PI_F32 = float(np.float32(math.pi))
+"""π rounded to float32, which is a little above π: the largest angle a float32 (-π, π] holds."""
+ATTACH_TOLERANCE_M = 0.05
+"""How far a live robot may be from the attachment circle, m. The gripper is a Box2D revolute
+joint: measured 0.11 mm at most over 24 episodes of pushing against discs, gate and walls."""
+GEOMETRY_TOLERANCE_M = 1e-3
+"""How far an observed distance may be from the one the Step's poses give, m. Both come from one
+float64 state rounded to float32: measured 2e-6 m at most."""
+SUCCESS_TOLERANCE_M = 1e-4
+"""Slack around the success radius for the float32 rounding of the cylinder → goal distance, m."""
+GOAL_TOLERANCE_M = 1e-3
+"""How far a goal may stray from the one sent on FIRST before it counts as moved, m."""
+NEW = -1
+"""``EnvTrack.tick`` of an env whose episode the learner has just started: FIRST is due."""
+
+_DISTANCE_COLUMNS = (0, "robot → goal"), (4, "robot → cylinder centre"), (6, "cylinder → goal")
+_DISTANCE_INDEX = [0, 4, 6]
+_MASKS = np.array([[status in group for status in EnvStatus] for group in (
+    (EnvStatus.FIRST, EnvStatus.RUNNING, EnvStatus.DONE),  # live: the env has an episode
+    (EnvStatus.FIRST,),
+    (EnvStatus.RUNNING, EnvStatus.DONE),  # stepped one tick since the last Step
+    (EnvStatus.DONE,),
+)])
+"""``_MASKS[:, step.status]``: the live, first, stepped and done masks in one look-up."""
+_ENVS = np.arange(2**16)
+_FIRST_BYTE, _DONE_BYTE = bytes([EnvStatus.FIRST]), bytes([EnvStatus.DONE])
+
+
+class ImplausibleStep(ProtocolError):
+    """A well-formed Step that breaks rule ``rule`` (counted as ``step_checks.<rule>``)."""
+
+    def __init__(self, rule: str, code: str, detail: str, seq: int) -> None:
+        super().__init__(code, f"{detail} [{rule}]", seq)
+        self.rule = rule
+
+
+@dataclass
+class EnvTrack:
+    """What the learner saw of one simulator's envs: the last accepted tick of each episode, its
+    goal, its dead robots, and how many its spec lets die."""
+
+    tick: np.ndarray  # int64 (E,) last accepted tick; NEW right after a reset
+    goal: np.ndarray  # float32 (E, 2) the goal sent on FIRST, m
+    dead: np.ndarray  # int64 (E,) robots reported dead on the last accepted Step
+    most_dead: np.ndarray  # int64 (E,) floor(failure_max_fraction * robots) of the episode
+    resets_due: int = 0
+    """Envs whose FIRST is due (tick NEW)."""
+    last_goal: bytes = b""
+    """The goal array of the last accepted Step, as sent: an unchanged one needs no check."""
+
+    @classmethod
+    def of(cls, n_envs: int) -> EnvTrack:
+        zeros = np.zeros(n_envs, np.int64)
+        return cls(zeros - 2, np.zeros((n_envs, 2), np.float32), zeros.copy(), zeros.copy())
+
+    def started(self, spec: EpisodeSpec) -> None:
+        """The learner handed out ``spec``: its env's next Step must be its FIRST."""
+        self.resets_due += self.tick[spec.env] != NEW
+        self.tick[spec.env] = NEW
+        # the simulator's own bound (sim_server.layout.draw_failures): 0.29 * 100 means 29
+        self.most_dead[spec.env] = math.floor(spec.failure_max_fraction * spec.robots + 1e-9)
+
+
+class Seen(NamedTuple):
+    """One Step with what the rules share: status masks, each row's env, the track, the world."""
+
+    step: Step
+    track: EnvTrack
+    world: WorldSettings
+    live: np.ndarray  # (E,) env has an episode on this Step
+    first: np.ndarray  # (E,) FIRST
+    stepped: np.ndarray  # (E,) RUNNING or DONE: stepped one tick since the last Step
+    done: np.ndarray  # (E,) DONE
+    status: bytes  # step.status as sent
+    env_of_row: np.ndarray  # (R,) env of each robot row
+    dead: np.ndarray | None  # (E,) robots reported dead in each env; None: all alive
+    obs_lo: list[float]  # (31,) smallest value of each observation column ([] with no rows)
+    obs_hi: list[float]  # (31,) largest value of each observation column
+    quiet: bool  # no terminated, truncated or success flag, and no obstacle or wall listed
+
+
+def _first(bad: np.ndarray) -> int:
+    return int(np.flatnonzero(bad)[0])
+
+
+def _name(status: int) -> str:
+    return EnvStatus(status).name
+
+
+def _zero(*arrays: np.ndarray) -> bool:
+    """Every byte of these arrays is 0 (bytes methods: a numpy reduction costs 10x more here)."""
+    data = b"".join(a.tobytes() for a in arrays)
+    return data.count(0) == len(data)
+
+
+# --- the rules: each returns None, or what is wrong. Each first tries the cheap test that
+# --- clears a Step of a running episode, then looks closer.
+
+
+def status_transition(s: Seen) -> str | None:
+    """FIRST exactly on the first Step after the learner's reset, and only then."""
+    if not s.track.resets_due and _FIRST_BYTE not in s.status:
+        return None
+    bad = s.live & (s.first != (s.track.tick == NEW))
+    if not bad.any():
+        return None
+    env = _first(bad)
+    if s.first[env]:
+        return (f"step.status[{env}]: FIRST mid-episode (last tick {s.track.tick[env]}) without "
+                f"a reset from the learner")
+    return f"step.status[{env}]: {_name(s.step.status[env])} where the reset episode's FIRST is due"
+
+
+def tick_sequence(s: Seen) -> str | None:
+    """Tick 0 on FIRST, then one more per Step: no tick goes back, none is skipped."""
+    bad = s.live & (s.step.tick != s.track.tick + 1)
+    if not bad.any():
+        return None
+    env = _first(bad)
+    return f"step.tick[{env}]: expected {s.track.tick[env] + 1}, got {s.step.tick[env]}"
+
+
+def max_ticks(s: Seen) -> str | None:
+    """The simulator ends the episode (DONE) at tick ``max_ticks`` at the latest, and truncates
+    it there and only there."""
+    tick, limit = s.step.tick, s.world.max_ticks
+    if s.quiet and max(tick.tolist(), default=0) < limit:
+        return None
+    bad = s.live & ((tick > limit) | (~s.done & (tick >= limit))
+                    | (s.step.truncated & (tick != limit)))
+    if not bad.any():
+        return None
+    env = _first(bad)
+    if s.step.truncated[env] and tick[env] < limit:
+        return f"step.truncated[{env}]: at tick {tick[env]}, before world.max_ticks {limit}"
+    return (f"step.tick[{env}]: {_name(s.step.status[env])} at tick {tick[env]}; the episode ends "
+            f"(DONE) at world.max_ticks {limit}")
+
+
+def outcome_flags(s: Seen) -> str | None:
+    """terminated, truncated and success only on DONE; DONE is exactly one of terminated and
+    truncated; terminated is success (the one terminal state of protocol version 1)."""
+    step = s.step
+    if s.quiet and _DONE_BYTE not in s.status:
+        return None
+    bad = (((step.terminated | step.truncated | step.success) & ~s.done)
+           | (s.done & (step.terminated == step.truncated)) | (step.terminated != step.success))
+    if not bad.any():
+        return None
+    env = _first(bad)
+    flags = {name: bool(getattr(step, name)[env]) for name in ("terminated", "truncated", "success")}
+    return f"step.status[{env}]: {_name(step.status[env])} with {flags}"
+
+
+def layout_on_first_only(s: Seen) -> str | None:
+    """Obstacles and walls are listed on FIRST only; every other Step's counts are 0."""
+    if s.quiet:
+        return None
+    bad = ((s.step.obstacle_counts != 0) | (s.step.wall_counts != 0)) & ~s.first
+    if not bad.any():
+        return None
+    env = _first(bad)
+    return (f"step.obstacle_counts[{env}]: {s.step.obstacle_counts[env]} obstacles and "
+            f"{s.step.wall_counts[env]} walls on a {_name(s.step.status[env])} Step (FIRST only)")
+
+
+def angles(s: Seen) -> str | None:
+    """Every angle in (-π, π]: obs 1 and 5, the robots' headings, the cylinder's angle."""
+    candidates = (("robot_pose[:, 2]", s.step.robot_pose[:, 2]), ("cylinder[:, 2]", s.step.cylinder[:, 2]))
+    if s.obs_lo and (min(s.obs_lo[1], s.obs_lo[5]) < -PI_F32 or max(s.obs_hi[1], s.obs_hi[5]) > PI_F32):
+        candidates = (("obs[:, 1:6:4]", s.step.obs[:, 1:6:4]),)
+    for name, values in candidates:
+        if len(values) and np.abs(values).max() > PI_F32:
+            worst = float(values.flat[np.abs(values).argmax()])
+            return f"step.{name}: angle {worst:.4g} rad is outside (-π, π]"
+    return None
+
+
+def proximity(s: Seen) -> str | None:
+    """Proximity readings (obs 7 … 30) in [0, 1]."""
+    if not s.obs_lo or (min(s.obs_lo[7:]) >= 0.0 and max(s.obs_hi[7:]) <= 1.0):
+        return None
+    readings = s.step.obs[:, 7:]
+    row, col = np.unravel_index(np.abs(readings - 0.5).argmax(), readings.shape)
+    return f"step.obs[{row}, {col + 7}]: proximity reading {readings[row, col]:.4g} is outside [0, 1]"
+
+
+def distances(s: Seen) -> str | None:
+    """Distances (obs 0, 4 and 6) are not negative."""
+    for col, what in _DISTANCE_COLUMNS:
+        if s.obs_lo and s.obs_lo[col] < 0.0:
+            row = int(s.step.obs[:, col].argmin())
+            return f"step.obs[{row}, {col}]: distance {what} {s.step.obs[row, col]:.4g} m is negative"
+    return None
+
+
+def wheel_speeds(s: Seen) -> str | None:
+    """Observed wheel speeds (obs 2, 3) within the wheels' limit."""
+    if not s.obs_lo or (min(s.obs_lo[2:4]) >= -WHEEL_SPEED_MAX_CM_S
+                        and max(s.obs_hi[2:4]) <= WHEEL_SPEED_MAX_CM_S):
+        return None
+    wheels = s.step.obs[:, 2:4]
+    row, col = np.unravel_index(np.abs(wheels).argmax(), wheels.shape)
+    return (f"step.obs[{row}, {col + 2}]: wheel speed {wheels[row, col]:.4g} cm/s is beyond "
+            f"±{WHEEL_SPEED_MAX_CM_S:g}")
+
+
+def attachment(s: Seen) -> str | None:
+    """A live robot is gripping the cylinder: its centre 0.6 m from the cylinder's (obs 4)."""
+    if not s.obs_lo or (s.dead is None and s.obs_lo[4] >= ATTACH_RADIUS_M - ATTACH_TOLERANCE_M
+                        and s.obs_hi[4] <= ATTACH_RADIUS_M + ATTACH_TOLERANCE_M):
+        return None
+    bad = s.step.alive & (np.abs(s.step.obs[:, 4] - ATTACH_RADIUS_M) > ATTACH_TOLERANCE_M)
+    if not bad.any():
+        return None
+    row = _first(bad)
+    return (f"step.obs[{row}, 4]: a live robot {s.step.obs[row, 4]:.4g} m from the cylinder "
+            f"centre; attached robots are at {ATTACH_RADIUS_M} m")
+
+
+def goal_fixed(s: Seen) -> str | None:
+    """The goal stays where FIRST put it for the whole episode."""
+    if s.step.goal.tobytes() == s.track.last_goal:  # each was checked on the last Step
+        return None
+    moved = s.stepped & (np.abs(s.step.goal - s.track.goal).max(axis=1) > GOAL_TOLERANCE_M)
+    if not moved.any():
+        return None
+    env = _first(moved)
+    return (f"step.goal[{env}]: {s.step.goal[env].tolist()} mid-episode, FIRST put it at "
+            f"{s.track.goal[env].tolist()}")
+
+
+def geometry(s: Seen) -> str | None:
+    """Observed distances agree with the Step's poses: obs 0 with goal and robot_pose, obs 4
+    with cylinder and robot_pose, obs 6 with goal and cylinder (a goal moved in the
+    observations alone shows here)."""
+    step = s.step
+    if not s.obs_lo:
+        return None
+    robot, robots = step.robot_pose[:, :2], step.robots
+    goal, cylinder = np.repeat(step.goal, robots, axis=0), np.repeat(step.cylinder[:, :2], robots, axis=0)
+    vectors = np.empty((3, *robot.shape), np.float32)  # what obs 0, 4 and 6 measure, per row
+    np.subtract(goal, robot, out=vectors[0])
+    np.subtract(cylinder, robot, out=vectors[1])
+    np.subtract(goal, cylinder, out=vectors[2])
+    vectors *= vectors
+    sent = np.sqrt(vectors.sum(axis=2))
+    off = np.abs(step.obs.T[_DISTANCE_INDEX] - sent)
+    if off.max() <= GEOMETRY_TOLERANCE_M:
+        return None
+    i, row = np.unravel_index(off.argmax(), off.shape)
+    col, what = _DISTANCE_COLUMNS[i]
+    return (f"step.obs[{row}, {col}]: distance {what} {step.obs[row, col]:.4g} m, but the "
+            f"Step's poses put them {sent[i, row]:.4g} m apart")
+
+
+def failures(s: Seen) -> str | None:
+    """Robots fail only as the episode's spec allows (none with failures off), never on FIRST,
+    and a failed robot stays failed."""
+    track = s.track
+    if s.dead is None and not track.dead.any():
+        return None
+    dead = np.zeros(len(s.live), np.int64) if s.dead is None else s.dead
+    bad = (dead > track.most_dead) | (s.first & (dead > 0)) | (s.stepped & (dead < track.dead))
+    if not bad.any():
+        return None
+    env = _first(bad)
+    if s.stepped[env] and dead[env] < track.dead[env]:
+        return f"step.alive: env {env} has {dead[env]} failed robots, {track.dead[env]} before"
+    allowed = "on FIRST" if s.first[env] else f"with at most {track.most_dead[env]} to fail"
+    return f"step.alive: env {env} reports {dead[env]} failed robots {allowed}"
+
+
+def success_distance(s: Seen) -> str | None:
+    """After a tick, success exactly when the cylinder → goal distance it is sent (obs 6) is
+    below ``world.success_radius_m``."""
+    radius = s.world.success_radius_m
+    if not s.obs_lo or (s.quiet and s.obs_lo[6] >= radius - SUCCESS_TOLERANCE_M):
+        return None
+    gap = s.step.obs[:, 6]
+    success = s.step.success[s.env_of_row]
+    bad = s.stepped[s.env_of_row] & (
+        (success & (gap >= radius + SUCCESS_TOLERANCE_M)) | (~success & (gap < radius - SUCCESS_TOLERANCE_M)))
+    if not bad.any():
+        return None
+    row = _first(bad)
+    env = int(s.env_of_row[row])
+    verb = "success" if success[row] else "no success"
+    return (f"step.success[{env}]: {verb} with the cylinder {gap[row]:.4g} m from the goal "
+            f"(world.success_radius_m {radius:g})")
+
+
+Rule = Callable[[Seen], "str | None"]
+RULES: tuple[tuple[str, str, Rule], ...] = tuple(
+    (rule.__name__, code, rule) for code, rule in (
+        ("bad_episode", status_transition),
+        ("bad_episode", tick_sequence),
+        ("bad_episode", max_ticks),
+        ("bad_episode", outcome_flags),
+        ("bad_episode", layout_on_first_only),
+        ("bad_value", angles),
+        ("bad_value", proximity),
+        ("bad_value", distances),
+        ("bad_value", wheel_speeds),
+        ("bad_value", attachment),
+        ("bad_episode", goal_fixed),
+        ("bad_value", geometry),
+        ("bad_episode", failures),
+        ("bad_episode", success_distance),
+    )
+)
+"""(rule, error code, check), in the order they are tried: the episode's course first, then the
+values, then what needs both (a goal moved in its field is goal_fixed, before it trips geometry)."""
+
+
+def check_step(step: Step, track: EnvTrack, world: WorldSettings) -> None:
+    """Refuse ``step`` (``ImplausibleStep``) if it breaks a rule; else record it in ``track``.
+
+    The caller has checked that the Step's envs and robot counts are those of the episodes it
+    started (an env has an episode exactly when it is not IDLE).
+    """
+    status, robots, alive = step.status, step.robots, step.alive
+    live, first, stepped, done = _MASKS[:, status]
+    env_of_row = np.repeat(_ENVS[: len(status)], robots)
+    dead = None if _zero(~alive) else np.bincount(env_of_row[~alive], minlength=len(status))
+    lo = hi = []
+    if len(step.obs):
+        lo, hi = step.obs.min(axis=0).tolist(), step.obs.max(axis=0).tolist()
+    quiet = _zero(step.terminated, step.truncated, step.success, step.obstacle_counts,
+                  step.wall_counts)
+    seen = Seen(step, track, world, live, first, stepped, done, status.tobytes(), env_of_row,
+                dead, lo, hi, quiet)
+    for rule, code, check in RULES:
+        detail = check(seen)
+        if detail is not None:
+            raise ImplausibleStep(rule, code, detail, step.seq)
+    np.copyto(track.tick, step.tick, where=live)
+    if track.resets_due:
+        track.goal[first] = step.goal[first]
+        track.resets_due = int((track.tick == NEW).sum())
+    track.last_goal = step.goal.tobytes()
+    if dead is not None:
+        track.dead[:] = dead
+    elif track.dead.any():
+        track.dead[:] = 0
