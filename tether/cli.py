@@ -94,6 +94,20 @@ def _parser() -> argparse.ArgumentParser:
     select.add_argument("--last", type=int, default=None, help="try at most the N newest of those")
     select.set_defaults(func=_cmd_select)
 
+    study = commands.add_parser("study", help="train, select and test every cell of a study, "
+                                "then write its results, figures and report")
+    study.add_argument("study", type=Path, nargs="?", help="study file (configs/studies/*.yaml)")
+    study.add_argument("--out", type=Path, help="study directory: results, models, run dirs")
+    study.add_argument("--only", action="append", metavar="PATTERN",
+                       help="only the cells matching this shell pattern, e.g. 'ddqn-*' (repeatable)")
+    study.add_argument("--dry-run", action="store_true",
+                       help="list the cells and test points with their estimated cost; run nothing")
+    study.add_argument("--address", help="join this Ray cluster (auto, or HOST:PORT) instead of "
+                                         "starting a local Ray")
+    study.add_argument("--report", type=Path, metavar="DIR",
+                       help="redraw DIR's results, figures and report; run nothing")
+    study.set_defaults(func=_cmd_study)
+
     plot = commands.add_parser("plot", help="draw learning curves of one or more run directories")
     plot.add_argument("run_dirs", type=Path, nargs="+")
     plot.add_argument("--out", type=Path, help="PNG file (default: RUN_DIR/curves.png)")
@@ -221,6 +235,13 @@ def _cmd_select(args: argparse.Namespace) -> int:
 
     print(json.dumps(select_best(args.run_dir, args.episodes, args.every, args.last), indent=2))
     return 0
+
+
+def _cmd_study(args: argparse.Namespace) -> int:
+    from tether.study.command import study_command
+
+    return study_command(args.study, args.out, only=args.only, dry_run=args.dry_run,
+                         address=args.address, report=args.report)
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:

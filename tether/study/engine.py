@@ -1,0 +1,260 @@
+"""`tether study`: the study's units of work placed on Ray, locally or on a cluster.
+
+Each unit (tether.study.units) is a Ray task that reserves the CPUs its processes use — the
+learner and the simulators of the cell's config — and runs the unit as a child process in a
+session of its own, so that a cancelled task stops the whole process group and a killed one
+takes it along (tether.lifetime). Without ``address`` a local Ray is started; with one the
+driver joins that cluster: the same code path either way. The driver only decides what runs
+next, retries what failed, shows progress and gathers results; every result is a file the unit
+wrote into the study directory, so killing the driver loses nothing finished.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from tether.lifetime import end_with_parent
+from tether.study.estimate import cell_config, estimate_s
+from tether.study.results import (
+    FAILED_FILE,
+    cell_dir,
+    failure,
+    gather,
+    tested,
+    trained,
+    write_json,
+    write_results,
+)
+from tether.study.spec import Cell, Study, TestPoint, cells, check_cell_configs, matching
+from tether.study.store import prepare
+
+STUDY_ENV = "TETHER_STUDY"
+"""Set, to the study directory, in every process a study starts: how to find them all."""
+EVENTS_FILE = "events.jsonl"
+PROGRESS_EVERY_S = 60.0
+STOP_WAIT_S = 15.0
+
+
+@dataclass(frozen=True)
+class Unit:
+    """One piece of work: train a cell, or test it at one point."""
+
+    cell: Cell
+    point: TestPoint | None = None
+    attempt: int = 0
+
+    @property
+    def label(self) -> str:
+        return f"train {self.cell.name}" if self.point is None else \
+            f"test {self.cell.name} at {self.point.name}"
+
+    @property
+    def args(self) -> list[str]:
+        return ["train", self.cell.name] if self.point is None else \
+            ["test", self.cell.name, self.point.name]
+
+    @property
+    def log_name(self) -> str:
+        return "train.log" if self.point is None else f"test-{self.point.name}.log"
+
+
+def run_study(study_path: Path, out: Path, only: list[str] | None = None,
+              address: str | None = None) -> int:
+    """Run every unit of the study that ``out`` does not hold yet; 0 when all succeeded."""
+    out = out.resolve()
+    study = prepare(out, study_path)
+    found = matching(cells(study), only)
+    check_cell_configs(out, found)
+    os.environ[STUDY_ENV] = str(out)
+    import ray
+
+    ray.init(address=address, include_dashboard=False, log_to_driver=False,
+             runtime_env={"env_vars": {STUDY_ENV: str(out)}})
+    try:
+        return _Driver(out, study, found, ray).run()
+    finally:
+        ray.shutdown()
+
+
+def run_unit(out: str, unit_args: list[str], log: str) -> dict[str, Any]:
+    """The Ray task: run one unit as a child process group, logging to ``log``."""
+    _event(Path(out), "started", unit=" ".join(unit_args))
+    Path(log).parent.mkdir(parents=True, exist_ok=True)
+    started = time.monotonic()
+    with open(log, "a", encoding="utf-8") as sink:
+        child = subprocess.Popen([sys.executable, "-m", "tether.study.units", out, *unit_args],
+                                 stdin=subprocess.DEVNULL, stdout=sink, stderr=subprocess.STDOUT,
+                                 start_new_session=True, preexec_fn=end_with_parent)
+        try:
+            status = child.wait()
+        except BaseException:  # cancelled (KeyboardInterrupt) or the worker is going away
+            _stop_group(child)
+            raise
+    return {"ok": status == 0, "status": status, "wall_s": round(time.monotonic() - started, 1),
+            "error": None if status == 0 else _last_line(Path(log))}
+
+
+def _stop_group(child: subprocess.Popen) -> None:
+    """SIGTERM the unit's whole process group (it unwinds as on Ctrl-C), SIGKILL what stays."""
+    for sig, wait_s in ((signal.SIGTERM, STOP_WAIT_S), (signal.SIGKILL, STOP_WAIT_S)):
+        try:
+            os.killpg(child.pid, sig)
+        except ProcessLookupError:
+            return
+        try:
+            child.wait(timeout=wait_s)
+            return
+        except subprocess.TimeoutExpired:
+            continue
+
+
+def _last_line(log: Path) -> str:
+    lines = [line for line in log.read_text(errors="replace").splitlines() if line.strip()]
+    return lines[-1].strip() if lines else "no output"
+
+
+def _event(out: Path, event: str, **details: Any) -> None:
+    """One line in the study's events.jsonl (a single short append: whole lines)."""
+    line = json.dumps({"time": round(time.time(), 3), "event": event} | details) + "\n"
+    with open(out / EVENTS_FILE, "a", encoding="utf-8") as events:
+        events.write(line)
+
+
+class _Driver:
+    """Submits units as their inputs are ready, retries failures, reports progress."""
+
+    def __init__(self, out: Path, study: Study, found: list[Cell], ray: Any) -> None:
+        self.out, self.study, self.cells, self.ray = out, study, found, ray
+        self.remote = ray.remote(run_unit)
+        self.total_cpus = max(1, int(ray.cluster_resources().get("CPU", 1)))
+        self.pending: dict[Any, Unit] = {}
+        self.failed: set[str] = set()
+        self.started_at = time.monotonic()
+        self.estimated_done = self.measured_done = 0.0
+        self.units_done = 0
+
+    def run(self) -> int:
+        print(f"study {self.study.name}: {len(self.cells)} cells in {self.out}, "
+              f"{self.total_cpus} CPUs", flush=True)
+        for cell in self.cells:
+            (cell_dir(self.out, cell) / FAILED_FILE).unlink(missing_ok=True)  # try it again
+            self._queue_cell(cell)
+        last_shown = 0.0
+        try:
+            while self.pending:
+                ready, _ = self.ray.wait(list(self.pending), num_returns=1,
+                                         timeout=PROGRESS_EVERY_S)
+                for ref in ready:
+                    self._finished(self.pending.pop(ref), ref)
+                if ready or time.monotonic() - last_shown >= PROGRESS_EVERY_S:
+                    self._show_progress()
+                    last_shown = time.monotonic()
+        except KeyboardInterrupt:
+            print("study: interrupted; stopping the running units", file=sys.stderr, flush=True)
+            for ref in self.pending:
+                self.ray.cancel(ref)
+            self._write(report=True)
+            raise
+        self._write(report=True)
+        print(f"study {self.study.name}: finished, {len(self.failed)} cells failed; "
+              f"results in {self.out}", flush=True)
+        return 1 if self.failed else 0
+
+    def _queue_cell(self, cell: Cell) -> None:
+        if trained(self.out, cell) is None:
+            self._submit(Unit(cell))
+            return
+        for point, _, _ in cell.points:
+            if tested(self.out, cell, point) is None:
+                self._submit(Unit(cell, point))
+
+    def _submit(self, unit: Unit) -> None:
+        log = cell_dir(self.out, unit.cell) / "logs" / unit.log_name
+        ref = self.remote.options(num_cpus=min(self._cpus(unit), self.total_cpus),
+                                  name=unit.label).remote(str(self.out), unit.args, str(log))
+        self.pending[ref] = unit
+
+    def _cpus(self, unit: Unit) -> int:
+        """A training run's learner and simulators; a test's learner and one simulator."""
+        if unit.point is not None:
+            return 2
+        return 1 + cell_config(self.out, unit.cell).sims.processes
+
+    def _finished(self, unit: Unit, ref: Any) -> None:
+        try:
+            outcome = self.ray.get(ref)
+        except self.ray.exceptions.RayError as err:  # the worker died, or the task was lost
+            outcome = {"ok": False, "error": str(err).strip().splitlines()[0], "wall_s": None}
+        if outcome["ok"]:
+            self._account(unit, outcome["wall_s"])
+            print(f"  done    {unit.label} ({outcome['wall_s'] / 60:.1f} min)", flush=True)
+            _event(self.out, "done", unit=" ".join(unit.args), wall_s=outcome["wall_s"])
+            if unit.point is None:
+                self._queue_cell(unit.cell)
+            self._write(report=self._cell_complete(unit.cell))
+        elif unit.attempt < self.study.retries:
+            print(f"  retry   {unit.label}: {outcome['error']}", flush=True)
+            _event(self.out, "retry", unit=" ".join(unit.args), error=outcome["error"])
+            self._submit(Unit(unit.cell, unit.point, unit.attempt + 1))
+        else:
+            print(f"  failed  {unit.label}: {outcome['error']}", flush=True)
+            _event(self.out, "failed", unit=" ".join(unit.args), error=outcome["error"])
+            self.failed.add(unit.cell.name)
+            write_json(cell_dir(self.out, unit.cell) / FAILED_FILE,
+                       {"unit": unit.label, "attempts": unit.attempt + 1, "error": outcome["error"]})
+            self._write(report=True)
+
+    def _account(self, unit: Unit, wall_s: float) -> None:
+        self.units_done += 1
+        self.measured_done += wall_s
+        self.estimated_done += estimate_s(self.out, self.study, unit.cell, unit.point)
+
+    def _cell_complete(self, cell: Cell) -> bool:
+        return trained(self.out, cell) is not None and all(
+            tested(self.out, cell, point) is not None for point, _, _ in cell.points)
+
+    def _show_progress(self) -> None:
+        running = {u.cell.name for u in self.pending.values()} & self._started_cells()
+        queued = {u.cell.name for u in self.pending.values()} - running
+        done = sum(1 for c in self.cells if self._cell_complete(c))
+        failed = sum(1 for c in self.cells if failure(self.out, c))
+        left = sum(estimate_s(self.out, self.study, u.cell, u.point) for u in self.pending.values())
+        if self.estimated_done:
+            left *= self.measured_done / self.estimated_done
+        parallel = max(1, self.total_cpus // 2)
+        print(f"study {self.study.name}: cells {done} done, {len(running)} running, "
+              f"{len(queued)} queued, {failed} failed; {self.units_done} units done this run; "
+              f"elapsed {_clock(time.monotonic() - self.started_at)}, "
+              f"about {_clock(left / parallel)} left", flush=True)
+
+    def _started_cells(self) -> set[str]:
+        """Cells with a unit whose task has begun (its `started` event), since this run began."""
+        path = self.out / EVENTS_FILE
+        since = time.time() - (time.monotonic() - self.started_at)
+        names = set()
+        for line in path.read_text().splitlines() if path.exists() else []:
+            event = json.loads(line)
+            if event["event"] == "started" and event["time"] >= since:
+                names.add(event["unit"].split()[1])
+        return names
+
+    def _write(self, report: bool) -> None:
+        results = gather(self.out, self.study, cells(self.study))
+        write_results(self.out, results)
+        if report:
+            from tether.study.report import write_report
+
+            write_report(self.out, self.study, results)
+
+
+def _clock(seconds: float) -> str:
+    seconds = int(max(0.0, seconds))
+    return f"{seconds // 3600}:{seconds // 60 % 60:02d}:{seconds % 60:02d}"

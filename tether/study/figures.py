@@ -1,0 +1,118 @@
+"""The study's figures, drawn from results rows: the scalability heat map, the resilience bars
+and the trajectory panels (the paper's figures, with our intervals on them).
+
+matplotlib is imported when a figure is drawn, with the file-only Agg backend.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+NOT_RUN = "not run yet"
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def heat_map(out: Path, rows: list[dict[str, Any]], columns: list[tuple[str, int]],
+             test_robots: list[int]) -> None:
+    """Success rate with train (method, team size) on x and test team size on y, annotated."""
+    plt = _pyplot()
+    rate = np.full((len(test_robots), len(columns)), np.nan)
+    for row in rows:
+        key = (row["method"], row["train_robots"])
+        if key in columns and row["test_robots"] in test_robots and row["scenario"] == "open" \
+                and not row["failures"]:
+            rate[test_robots.index(row["test_robots"]), columns.index(key)] = row["success_rate"]
+    fig, ax = plt.subplots(figsize=(1.1 * len(columns) + 2.5, 0.7 * len(test_robots) + 2.0))
+    image = ax.imshow(rate * 100, cmap="viridis", vmin=0, vmax=100, origin="lower",
+                      aspect="auto")
+    for (y, x), value in np.ndenumerate(rate):
+        text = "—" if np.isnan(value) else f"{value * 100:.1f}"
+        ax.text(x, y, text, ha="center", va="center", fontsize=9,
+                color="white" if np.isnan(value) or value < 0.6 else "black")
+    ax.set_xticks(range(len(columns)), [f"{m.upper()}\n{n} robots" for m, n in columns])
+    ax.set_yticks(range(len(test_robots)), [str(n) for n in test_robots])
+    ax.set_xlabel("trained on")
+    ax.set_ylabel("tested on (robots)")
+    ax.set_title("Scalability: test success (%), open arena")
+    fig.colorbar(image, ax=ax, label="success (%)")
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+
+
+def resilience_bars(out: Path, rows: list[dict[str, Any]], methods: list[str],
+                    team_sizes: list[int], train_failures: list[float],
+                    test_failures: list[float]) -> None:
+    """Per team size a panel; per method and training failure rate a group of bars, one bar
+    per test failure rate, with 95 % Wilson whiskers."""
+    plt = _pyplot()
+    found = {(r["method"], r["train_robots"], r["train_failures"], r["failures"]): r for r in rows}
+    fig, axes = plt.subplots(len(team_sizes), 1, figsize=(10, 3.2 * len(team_sizes)),
+                             squeeze=False)
+    colours = plt.get_cmap("viridis")(np.linspace(0.1, 0.9, len(test_failures)))
+    groups = [(m, f) for m in methods for f in train_failures]
+    width = 0.8 / len(test_failures)
+    for ax, robots in zip(axes[:, 0], team_sizes, strict=True):
+        for k, test in enumerate(test_failures):
+            heights, low, high = [], [], []
+            for method, trained in groups:
+                row = found.get((method, robots, trained, test))
+                rate = row["success_rate"] if row else np.nan
+                heights.append(rate * 100)
+                low.append((rate - row["ci95_low"]) * 100 if row else 0)
+                high.append((row["ci95_high"] - rate) * 100 if row else 0)
+            x = np.arange(len(groups)) + (k - (len(test_failures) - 1) / 2) * width
+            ax.bar(x, heights, width, color=colours[k], label=f"{test * 100:g} % failing in test",
+                   yerr=[low, high], capsize=2, error_kw={"linewidth": 0.8})
+        ax.set_xticks(range(len(groups)),
+                      [f"{m.upper()}\ntrained {f * 100:g} %" for m, f in groups], fontsize=8)
+        ax.set_ylim(0, 105)
+        ax.set_ylabel("success (%)")
+        ax.set_title(f"Resilience, {robots} robots")
+        ax.grid(axis="y", alpha=0.3)
+    axes[0, 0].legend(fontsize=8, ncol=len(test_failures), loc="lower left")
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+
+
+def trajectory_panels(out: Path, title: str, panels: list[tuple[str, list[Any]]],
+                      success_radius_m: float) -> None:
+    """Rows of episodes (tether.replay.LoggedEpisode), one row per method: its label and the
+    episodes to show (successes first)."""
+    from sim_server.render import draw_episode
+
+    plt = _pyplot()
+    columns = max([len(episodes) for _, episodes in panels] + [1])
+    fig, axes = plt.subplots(len(panels), columns, figsize=(4.2 * columns, 2.5 * len(panels)),
+                             squeeze=False)
+    for (label, episodes), row in zip(panels, axes, strict=True):
+        for ax in row:
+            ax.set_axis_off()
+        for episode, ax in zip(episodes, row, strict=False):
+            ax.set_axis_on()
+            outcome = "success" if episode.success else "failure"
+            draw_episode(ax, cylinder=np.stack(episode.cylinder), robots=np.stack(episode.robots),
+                         goal=episode.goal, obstacles=episode.obstacles, walls=episode.walls,
+                         success_radius_m=success_radius_m, legend=False)
+            ax.set_title(f"{label}: {outcome}, {episode.ticks} ticks", fontsize=8)
+            ax.tick_params(labelsize=6)
+            ax.set_xlabel("")
+            ax.set_ylabel("")
+        if not episodes:
+            row[0].text(0.5, 0.5, f"{label}: {NOT_RUN}", ha="center", va="center")
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)

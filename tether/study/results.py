@@ -1,0 +1,150 @@
+"""What a study has found so far, read from its directory: one row per cell × test point.
+
+Each piece of work leaves its own file, written atomically when it is done, so a study
+killed at any moment keeps everything finished and nothing half-written:
+
+- ``cells/CELL/trained.json``: the cell is trained and selected (``models/CELL.pt``);
+- ``cells/CELL/tests/POINT.json``: the cell is tested at that point;
+- ``cells/CELL/failed.json``: the cell's last failure, after its retries.
+
+``results.json`` and ``results.csv`` are gathered from those files (``gather``); a study
+re-run reads the same files, so nothing finished is done twice.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from learner.atomic import write_text_atomically
+from learner.provenance import provenance
+from tether.study.spec import Cell, Study, TestPoint
+
+CELLS_DIR = "cells"
+MODELS_DIR = "models"
+TRAINED_FILE = "trained.json"
+FAILED_FILE = "failed.json"
+TESTS_DIR = "tests"
+RESULTS_JSON = "results.json"
+RESULTS_CSV = "results.csv"
+Z_95 = 1.959963984540054
+"""Standard normal quantile of 0.975: the 95 % two-sided interval."""
+
+CSV_COLUMNS = (
+    "cell", "method", "seed", "train_robots", "train_condition", "train_scenario",
+    "train_obstacles", "train_failures", "training", "point",
+    "experiments", "test_robots", "scenario", "obstacles", "gate_opening_m", "failures",
+    "episodes", "successes", "success_rate", "ci95_low", "ci95_high", "mean_ticks",
+    "test_wall_s", "training_wall_s", "training_env_ticks", "training_episodes",
+    "selected_checkpoint",
+)
+
+
+def wilson_interval(successes: int, trials: int, z: float = Z_95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion: sound at 0 % and 100 % too, where the
+    normal approximation collapses to a point."""
+    if trials <= 0:
+        return 0.0, 1.0
+    p = successes / trials
+    denominator = 1 + z * z / trials
+    centre = (p + z * z / (2 * trials)) / denominator
+    half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denominator
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def cell_dir(out: Path, cell: Cell | str) -> Path:
+    return out / CELLS_DIR / (cell if isinstance(cell, str) else cell.name)
+
+
+def model_path(out: Path, cell: Cell | str) -> Path:
+    return out / MODELS_DIR / f"{cell if isinstance(cell, str) else cell.name}.pt"
+
+
+def point_file(out: Path, cell: Cell, point: TestPoint) -> Path:
+    return cell_dir(out, cell) / TESTS_DIR / f"{point.name}.json"
+
+
+def read_json(path: Path) -> dict[str, Any] | None:
+    """A finished piece's file, or None while it is not there."""
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        return None
+
+
+def write_json(path: Path, data: dict[str, Any]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_text_atomically(path, json.dumps(data, indent=2) + "\n")
+
+
+def trained(out: Path, cell: Cell) -> dict[str, Any] | None:
+    """The cell's training summary once it is trained, selected and its model in place."""
+    summary = read_json(cell_dir(out, cell) / TRAINED_FILE)
+    return summary if summary is not None and model_path(out, cell).is_file() else None
+
+
+def tested(out: Path, cell: Cell, point: TestPoint) -> dict[str, Any] | None:
+    return read_json(point_file(out, cell, point))
+
+
+def failure(out: Path, cell: Cell) -> dict[str, Any] | None:
+    return read_json(cell_dir(out, cell) / FAILED_FILE)
+
+
+def gather(out: Path, study: Study, found: list[Cell]) -> dict[str, Any]:
+    """Everything the study directory holds, as results.json lays it out."""
+    cells, rows = {}, []
+    for cell in found:
+        training = trained(out, cell)
+        failed = failure(out, cell)
+        status = "failed" if failed else "trained" if training else "not run yet"
+        cells[cell.name] = {"method": cell.method, "seed": cell.seed, "kind": cell.kind,
+                            "training_config": cell.training.config,
+                            "training_label": training_label(cell), "status": status,
+                            "training": training, "failure": failed}
+        for point, experiments, _ in cell.points:
+            result = tested(out, cell, point)
+            if result is not None:
+                rows.append(_row(cell, point, experiments, training, result))
+    return {"study": study.name, "provenance": provenance(), "cells": cells, "rows": rows}
+
+
+def training_label(cell: Cell) -> str:
+    return cell.training.label or Path(cell.training.config).stem
+
+
+def _row(cell: Cell, point: TestPoint, experiments: tuple[str, ...],
+         training: dict[str, Any] | None, result: dict[str, Any]) -> dict[str, Any]:
+    low, high = wilson_interval(result["successes"], result["episodes"])
+    training = training or {}
+    return {
+        "cell": cell.name, "method": cell.method, "seed": cell.seed,
+        "train_robots": cell.robots, "train_condition": cell.condition,
+        "train_scenario": cell.settings.scenario, "train_obstacles": cell.settings.obstacles,
+        "train_failures": cell.settings.failures,
+        "training": training_label(cell), "point": point.name,
+        "experiments": list(experiments), "test_robots": point.robots,
+        "scenario": point.scenario, "obstacles": point.obstacles,
+        "gate_opening_m": point.gate_opening_m, "failures": point.failures,
+        "episodes": result["episodes"], "successes": result["successes"],
+        "success_rate": result["success_rate"], "ci95_low": low, "ci95_high": high,
+        "mean_ticks": result["mean_ticks"], "test_wall_s": result["wall_s"],
+        "training_wall_s": training.get("wall_s"), "training_env_ticks": training.get("env_ticks"),
+        "training_episodes": training.get("episodes"),
+        "selected_checkpoint": training.get("selected_checkpoint"),
+    }
+
+
+def write_results(out: Path, results: dict[str, Any]) -> None:
+    write_text_atomically(out / RESULTS_JSON, json.dumps(results, indent=2) + "\n")
+    text = io.StringIO()
+    writer = csv.DictWriter(text, fieldnames=CSV_COLUMNS, extrasaction="ignore",
+                            lineterminator="\n")
+    writer.writeheader()
+    for row in results["rows"]:
+        writer.writerow(row | {"experiments": ";".join(row["experiments"])})
+    write_text_atomically(out / RESULTS_CSV, text.getvalue())

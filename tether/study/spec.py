@@ -1,0 +1,284 @@
+"""A study file and what it expands to: training cells and, per cell, the points it is tested at.
+
+A study is a product of independent pieces, as in BenchMARL: every method × training kind ×
+seed is one *cell*, trained by a plain `tether run`, selected on validation seeds and tested
+at every *test point* that some experiment asks of it. Cells the experiments share (the
+4-robot open model serves scalability, resilience and obstacles) are trained once, and a point
+two experiments share is tested once. See docs/study.md for every key.
+"""
+
+from __future__ import annotations
+
+import fnmatch
+import re
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from learner.config import LEARNING_POLICIES, ConfigError, load_config
+from protocol.schema import SchemaError, from_dict
+from protocol.world import GATE_MIN_OPENING_M, GATE_OPEN_M, Scenario
+
+KIND_PATTERN = re.compile(r"^(?P<robots>[1-9]\d*)r-(?P<condition>[a-z][a-z0-9]*)$")
+"""A training kind names the team size and the condition: ``4r-open``, ``8r-fail50``."""
+
+
+@dataclass(frozen=True)
+class MethodTraining:
+    """How a method's cells are trained: a `tether run` config and overrides of its keys."""
+
+    config: str
+    """The run config each cell starts from (relative to the current directory)."""
+    set: dict[str, Any] = field(default_factory=dict)
+    """Dotted overrides, as `tether run --set` takes them."""
+    label: str = ""
+    """How the report names this training (e.g. "throughput mode"); default: the file name."""
+
+
+@dataclass(frozen=True)
+class Condition:
+    """A training condition, the part of a cell's name after the team size."""
+
+    scenario: Scenario = "open"
+    obstacles: int = 0
+    """cylinders scenario: discs in every training episode."""
+    failures: float = 0.0
+    """Up to this share of the robots fail in a training episode."""
+    gate_curriculum: bool = False
+    """gate scenario: shrink the opening over training (`episodes.gate_curriculum`)."""
+    set: dict[str, Any] = field(default_factory=dict)
+    """Further overrides for cells of this condition (e.g. more episodes for the gate)."""
+
+
+@dataclass(frozen=True)
+class TestPoint:
+    """One test setting; robots left out means the team size the cell was trained with."""
+
+    robots: int | None = None
+    scenario: Scenario = "open"
+    obstacles: int = 0
+    gate_opening_m: float = GATE_OPEN_M
+    failures: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.robots is not None and self.robots < 1:
+            raise ValueError(f"robots must be >= 1, got {self.robots}")
+        if not 0.0 <= self.failures <= 1.0:
+            raise ValueError(f"failures must be in [0, 1], got {self.failures}")
+        if not GATE_MIN_OPENING_M <= self.gate_opening_m <= GATE_OPEN_M:
+            raise ValueError(f"gate_opening_m must be in [{GATE_MIN_OPENING_M}, {GATE_OPEN_M}]")
+        if (self.scenario == "cylinders") != (self.obstacles > 0):
+            raise ValueError("obstacles > 0 goes with scenario: cylinders, and only with it")
+
+    @property
+    def name(self) -> str:
+        """``4r-open``, ``2r-cyl4``, ``4r-gate4``, ``8r-open-fail25``."""
+        scene = {"open": "open", "cylinders": f"cyl{self.obstacles}",
+                 "gate": f"gate{self.gate_opening_m:g}"}[self.scenario]
+        failing = f"-fail{round(self.failures * 100)}" if self.failures else ""
+        return f"{self.robots}r-{scene}{failing}"
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """Which kinds of cell an experiment trains and where it tests each of them."""
+
+    train: tuple[str, ...]
+    """Training kinds, ``NROBOTSr-CONDITION``."""
+    test: tuple[TestPoint, ...]
+    record_episodes: int = 0
+    """Keep message logs of this many episodes of each test point, for trajectory figures."""
+
+
+@dataclass(frozen=True)
+class Selection:
+    """`tether select` on every cell's checkpoints, on validation seeds."""
+
+    episodes: int = 20
+    every: int = 1
+    last: int | None = None
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """Reference rates for `--dry-run`'s cost estimate, until the study's own finished cells
+    give measured ones (docs/study.md says where they were measured)."""
+
+    sim_robot_ticks_per_s: float = 20_000.0
+    """Simulator and pipeline while training, robot-ticks per second."""
+    update_ms: dict[str, float] = field(default_factory=lambda: {
+        "dqn": 1.1, "ddqn": 1.1, "ddpg": 8.0, "td3": 11.0})
+    """One learning update, ms, per method."""
+    test_robot_ticks_per_s: float = 80_000.0
+    """A greedy evaluation with many environments per simulator, robot-ticks per second."""
+    episode_length: float = 0.6
+    """Share of ``world.max_ticks`` an episode lasts, on average."""
+    launch_s: float = 6.0
+    """Starting and stopping the processes of one run."""
+
+
+@dataclass(frozen=True)
+class Study:
+    """A study file (configs/studies/*.yaml)."""
+
+    name: str
+    methods: tuple[str, ...]
+    training: dict[str, Any]
+    """Per method: a MethodTraining."""
+    conditions: dict[str, Any]
+    """Per condition name: a Condition."""
+    experiments: dict[str, Any]
+    """Per experiment name: an Experiment."""
+    seeds: tuple[int, ...] = (0,)
+    """Training seeds: each cell is trained once per seed (named ``-sSEED`` if several)."""
+    set: dict[str, Any] = field(default_factory=dict)
+    """Overrides for every cell's training and tests (e.g. a shorter ``world.max_ticks``)."""
+    selection: Selection = field(default_factory=Selection)
+    test_episodes: int = 500
+    """Test episodes per test point, on the fixed test seeds."""
+    test_envs: int = 64
+    """Environments per simulator in a test run: episodes do not depend on the batching."""
+    retries: int = 2
+    """A failed piece of work is tried again this many times before the study reports it."""
+    paper: str | None = None
+    """YAML file of the paper's numbers that the report sets beside ours."""
+    estimate: Estimate = field(default_factory=Estimate)
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One model to train: a method, a training kind and a seed."""
+
+    name: str
+    method: str
+    seed: int
+    robots: int
+    condition: str
+    settings: Condition
+    """What the condition means (scenario, obstacles, failures, curriculum)."""
+    training: MethodTraining
+    overrides: dict[str, Any]
+    """`tether run --set` pairs that make the method's config this cell's run."""
+    points: tuple[tuple[TestPoint, tuple[str, ...], int], ...]
+    """Each distinct test point, the experiments that asked for it, and episodes to record."""
+
+    @property
+    def kind(self) -> str:
+        return f"{self.robots}r-{self.condition}"
+
+
+class StudyError(ConfigError):
+    """A study file the runner cannot use; the message names the key."""
+
+
+def load_study(path: str | Path) -> tuple[Study, dict[str, Any]]:
+    """The study in ``path`` and its plain data, checked key by key."""
+    try:
+        data = yaml.safe_load(Path(path).read_text()) or {}
+    except OSError as err:
+        raise StudyError(f"cannot read study {path}: {err.strerror}") from None
+    except yaml.YAMLError as err:
+        raise StudyError(f"study {path} is not valid YAML: {err}") from None
+    return parse_study(data, str(path)), data
+
+
+def parse_study(data: Any, source: str = "study") -> Study:
+    try:
+        study = from_dict(Study, data)
+        study = replace(
+            study,
+            training={m: from_dict(MethodTraining, v, f"training.{m}") for m, v in study.training.items()},
+            conditions={c: from_dict(Condition, v or {}, f"conditions.{c}")
+                        for c, v in study.conditions.items()},
+            experiments={e: from_dict(Experiment, v, f"experiments.{e}")
+                         for e, v in study.experiments.items()},
+        )
+    except SchemaError as err:
+        raise StudyError(f"{source}: {err}") from None
+    _check(study, source)
+    return study
+
+
+def _check(study: Study, source: str) -> None:
+    for method in study.methods:
+        if method not in LEARNING_POLICIES:
+            raise StudyError(f"{source}: methods: {method!r} is not a learning method "
+                             f"(allowed: {', '.join(LEARNING_POLICIES)})")
+        if method not in study.training:
+            raise StudyError(f"{source}: training.{method}: required for method {method}")
+    for name, experiment in study.experiments.items():
+        for kind in experiment.train:
+            match = KIND_PATTERN.match(kind)
+            if not match:
+                raise StudyError(f"{source}: experiments.{name}.train: {kind!r} is not "
+                                 "NROBOTSr-CONDITION (e.g. 4r-open)")
+            if match["condition"] not in study.conditions:
+                raise StudyError(f"{source}: experiments.{name}.train: condition "
+                                 f"{match['condition']!r} of {kind} is not under conditions "
+                                 f"(allowed: {', '.join(sorted(study.conditions))})")
+    if study.test_episodes < 1 or study.test_envs < 1 or study.retries < 0:
+        raise StudyError(f"{source}: test_episodes and test_envs must be >= 1, retries >= 0")
+    if not study.seeds:
+        raise StudyError(f"{source}: seeds: at least one")
+
+
+def cells(study: Study) -> list[Cell]:
+    """Every cell of the study, in the order of methods, first use of a kind, and seeds."""
+    kinds: dict[str, dict[TestPoint, tuple[list[str], int]]] = {}
+    for name, experiment in study.experiments.items():
+        for kind in experiment.train:
+            robots = int(KIND_PATTERN.match(kind)["robots"])
+            points = kinds.setdefault(kind, {})
+            for point in experiment.test:
+                point = replace(point, robots=point.robots or robots)
+                asked, record = points.get(point, ([], 0))
+                points[point] = ([*asked, name], max(record, experiment.record_episodes))
+    found = []
+    for method in study.methods:
+        for kind, points in kinds.items():
+            match = KIND_PATTERN.match(kind)
+            for seed in study.seeds:
+                suffix = f"-s{seed}" if len(study.seeds) > 1 else ""
+                found.append(_cell(study, method, int(match["robots"]), match["condition"], seed,
+                                   suffix, tuple((p, tuple(e), r) for p, (e, r) in points.items())))
+    return found
+
+
+def _cell(study: Study, method: str, robots: int, condition_name: str, seed: int, suffix: str,
+          points: tuple) -> Cell:
+    condition: Condition = study.conditions[condition_name]
+    name = f"{method}-{robots}r-{condition_name}{suffix}"
+    overrides = {**study.set, **study.training[method].set, **condition.set,
+                 "name": name, "seed": seed, "progress_bar": False, "message_log": False,
+                 "episodes.robots": robots, "episodes.scenario": condition.scenario,
+                 "episodes.obstacles": condition.obstacles,
+                 "episodes.failure_max_fraction": condition.failures,
+                 "episodes.gate_curriculum.enabled": condition.gate_curriculum}
+    return Cell(name=name, method=method, seed=seed, robots=robots, condition=condition_name,
+                settings=condition, training=study.training[method], overrides=overrides, points=points)
+
+
+def matching(found: list[Cell], patterns: list[str] | None) -> list[Cell]:
+    """The cells whose names match any of the shell-style ``patterns`` (all when none)."""
+    if not patterns:
+        return found
+    chosen = [c for c in found if any(fnmatch.fnmatchcase(c.name, p) for p in patterns)]
+    if not chosen:
+        raise StudyError(f"--only {' '.join(patterns)}: no cell matches "
+                         f"(cells: {', '.join(c.name for c in found)})")
+    return chosen
+
+
+def check_cell_configs(root: Path, found: list[Cell]) -> None:
+    """Load every cell's run config (relative to ``root``) now, so that a bad key fails
+    before anything runs."""
+    for cell in found:
+        try:
+            config = load_config(root / cell.training.config, cell.overrides)
+        except ConfigError as err:
+            raise StudyError(f"cell {cell.name}: {err}") from None
+        if config.policy != cell.method:
+            raise StudyError(f"training.{cell.method}.config: {cell.training.config} trains "
+                             f"{config.policy}, not {cell.method}")

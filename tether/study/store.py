@@ -1,0 +1,71 @@
+"""A study directory holds its own copy of the study: the study file, every training config it
+names and the paper's numbers, so that the directory alone (a shared file system on a cluster,
+or a copy on another machine) is enough to continue it, test it or redraw its report.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from learner.atomic import write_text_atomically
+from tether.study.spec import Study, StudyError, load_study, parse_study
+
+STUDY_FILE = "study.yaml"
+CONFIGS_DIR = "configs"
+PAPER_FILE = "paper.yaml"
+
+
+def prepare(out: Path, study_path: Path) -> Study:
+    """Copy the study into ``out``, or check that ``out`` already holds this same study."""
+    _, data = load_study(study_path)
+    files: dict[str, str] = {}
+    training = {}
+    for method, plan in data.get("training", {}).items():
+        source = Path(plan["config"])
+        files[f"{CONFIGS_DIR}/{method}.yaml"] = _read(source, f"training.{method}.config")
+        training[method] = {**plan, "config": f"{CONFIGS_DIR}/{method}.yaml",
+                            "label": plan.get("label") or source.stem}
+    resolved: dict[str, Any] = {**data, "training": training}
+    if data.get("paper"):
+        files[PAPER_FILE] = _read(Path(data["paper"]), "paper")
+        resolved["paper"] = PAPER_FILE
+    files[STUDY_FILE] = yaml.safe_dump(resolved, sort_keys=False)
+    _refuse_another_study(out, files)
+    for name, text in files.items():
+        (out / name).parent.mkdir(parents=True, exist_ok=True)
+        write_text_atomically(out / name, text)
+    return parse_study(resolved, str(study_path))
+
+
+def load_resolved(out: Path) -> Study:
+    """The study a directory holds (as `prepare` left it)."""
+    if not (out / STUDY_FILE).is_file():
+        raise StudyError(f"{out}: no {STUDY_FILE} there, so no study to continue or report")
+    study, _ = load_study(out / STUDY_FILE)
+    return study
+
+
+def paper_numbers(out: Path, study: Study) -> dict[str, Any]:
+    """The paper's numbers the study directory keeps; empty without a paper file."""
+    if not study.paper:
+        return {}
+    return yaml.safe_load((out / study.paper).read_text()) or {}
+
+
+def _read(path: Path, key: str) -> str:
+    try:
+        return path.read_text()
+    except OSError as err:
+        raise StudyError(f"{key}: cannot read {path}: {err.strerror}") from None
+
+
+def _refuse_another_study(out: Path, files: dict[str, str]) -> None:
+    """A directory keeps one study: continuing it with a changed file would mix two."""
+    for name, text in files.items():
+        path = out / name
+        if path.is_file() and yaml.safe_load(path.read_text()) != yaml.safe_load(text):
+            raise StudyError(f"{out} holds a study whose {name} differs from this one's: "
+                             "continue it with the same study file, or choose another --out")

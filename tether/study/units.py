@@ -1,0 +1,149 @@
+"""The study's units of work, each run as its own process: `python -m tether.study.units`.
+
+A unit is what a researcher would run by hand, and the engine only places units:
+
+- ``train``: `tether run` of the cell (or `--resume` of the run it left), `tether select` on
+  validation seeds, the chosen model copied to ``models/CELL.pt``;
+- ``test``: `tether eval` of that model at one test point on the fixed test seeds, and, where
+  an experiment draws trajectories, the first episodes again with message logs (the same seeds,
+  so the same episodes: the unit checks that they end the same way).
+
+A unit's result is its file (tether.study.results), written last and atomically, so a unit
+killed at any moment is simply run again.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import signal
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from learner.atomic import write_atomically
+from learner.config import load_config
+from learner.provenance import provenance
+from learner.records import read_events, read_records
+from learner.run_dir import CONFIG_FILE, PROVENANCE_FILE, SUMMARY_FILE
+from tether.evaluate import BEST_FILE, evaluate_checkpoint, select_best
+from tether.launch import run_experiment
+from tether.study.results import (
+    TESTS_DIR,
+    TRAINED_FILE,
+    cell_dir,
+    model_path,
+    point_file,
+    read_json,
+    write_json,
+)
+from tether.study.spec import Cell, Study, TestPoint, cells
+from tether.study.store import load_resolved
+
+RUN_DIR = "run"
+
+
+def train(out: Path, study: Study, cell: Cell) -> dict[str, Any]:
+    """Train (or finish training) the cell, select its best checkpoint, keep the model."""
+    run_dir = cell_dir(out, cell) / RUN_DIR
+    if not (run_dir / SUMMARY_FILE).is_file():
+        if (run_dir / CONFIG_FILE).is_file():
+            run_experiment(None, {}, run_dir, resume=True)
+        else:
+            run_experiment(str(out / cell.training.config), cell.overrides, run_dir)
+    selection = study.selection
+    choice = select_best(run_dir, selection.episodes, selection.every, selection.last)
+    model = model_path(out, cell)
+    model.parent.mkdir(parents=True, exist_ok=True)
+    write_atomically(model, lambda f: f.write((run_dir / BEST_FILE).read_bytes()))
+    records = read_records(run_dir)
+    summary = {
+        "episodes": len(records),
+        "env_ticks": sum(r["ticks"] for r in records),
+        "wall_s": training_wall_s(run_dir),
+        "selected_checkpoint": choice["best"]["checkpoint"],
+        "validation": {k: choice["best"][k] for k in ("episodes", "successes", "success_rate")},
+        "provenance": read_json(run_dir / PROVENANCE_FILE),
+    }
+    write_json(cell_dir(out, cell) / TRAINED_FILE, summary)
+    return summary
+
+
+def training_wall_s(run_dir: Path) -> float:
+    """Wall-clock seconds of training up to the last checkpoint, summed over the run's starts
+    (work after a start's last checkpoint was done again by the next start, so it does not
+    count)."""
+    total, started, last = 0.0, None, None
+    for event in read_events(run_dir):
+        if event["event"] == "started":
+            total += (last - started) if started is not None and last is not None else 0.0
+            started, last = event["time"], None
+        elif event["event"] == "checkpoint" and started is not None:
+            last = event["time"]
+    return round(total + ((last - started) if started is not None and last is not None else 0.0), 1)
+
+
+def test(out: Path, study: Study, cell: Cell, point: TestPoint, record: int) -> dict[str, Any]:
+    """Test the cell's model at ``point``; keep message logs of ``record`` episodes."""
+    here = cell_dir(out, cell) / TESTS_DIR
+    world = load_config(cell_dir(out, cell) / RUN_DIR / CONFIG_FILE).world
+    episodes = {"robots": point.robots, "scenario": point.scenario, "obstacles": point.obstacles,
+                "gate_opening_m": point.gate_opening_m, "failure_max_fraction": point.failures}
+    count = study.test_episodes
+    started = time.monotonic()
+    run_dir = _fresh(here / point.name)
+    summary = evaluate_checkpoint(model_path(out, cell), world, episodes, count, "test", run_dir,
+                                  **{"sims.envs": min(study.test_envs, count)})
+    result = {key: summary[key] for key in ("episodes", "successes", "success_rate", "mean_ticks")}
+    result["wall_s"] = round(time.monotonic() - started, 1)
+    result["provenance"] = provenance()
+    if record:
+        log_dir = _fresh(here / f"{point.name}-log")
+        evaluate_checkpoint(model_path(out, cell), world, episodes, min(record, count), "test",
+                            log_dir, message_log=True,
+                            **{"sims.envs": min(study.test_envs, record)})
+        result["log"] = str((log_dir / "messages.tlog").relative_to(out))
+        result["log_matches_test"] = _same_outcomes(log_dir, run_dir)
+    write_json(point_file(out, cell, point), result)
+    return result
+
+
+def _fresh(run_dir: Path) -> Path:
+    """A test run is short: one a killed unit left half-done is started again from scratch."""
+    if run_dir.exists():
+        shutil.rmtree(run_dir)
+    return run_dir
+
+
+def _same_outcomes(recorded: Path, full: Path) -> bool:
+    """The recorded episodes ended as the same-numbered episodes of the full test did."""
+    outcome = {r["seed"]: (r["success"], r["ticks"]) for r in read_records(full)}
+    return all(outcome.get(r["seed"]) == (r["success"], r["ticks"]) for r in read_records(recorded))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m tether.study.units", description=__doc__)
+    parser.add_argument("out", type=Path, help="the study directory")
+    parser.add_argument("unit", choices=["train", "test"])
+    parser.add_argument("cell")
+    parser.add_argument("point", nargs="?", help="test: the test point's name")
+    args = parser.parse_args(argv)
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # unwind: the launcher stops its children
+    study = load_resolved(args.out)
+    cell = next((c for c in cells(study) if c.name == args.cell), None)
+    if cell is None:
+        parser.error(f"no cell {args.cell} in {args.out}")
+    if args.unit == "train":
+        train(args.out, study, cell)
+        return 0
+    for point, _, record in cell.points:
+        if point.name == args.point:
+            test(args.out, study, cell, point, record)
+            return 0
+    parser.error(f"cell {cell.name} has no test point {args.point}")
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
