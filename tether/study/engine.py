@@ -136,6 +136,11 @@ class _Driver:
         self.remote = ray.remote(run_unit)
         self.total_cpus = max(1, int(ray.cluster_resources().get("CPU", 1)))
         self.pending: dict[Any, Unit] = {}
+        """Submitted to Ray: running, or about to."""
+        self.waiting: list[Unit] = []
+        """Not submitted yet: only what fits in the cluster's CPUs is, so that a test of a
+        trained cell goes before the next training and finished cells land one by one."""
+        self.order = {cell.name: k for k, cell in enumerate(found)}
         self.failed: set[str] = set()
         self.started_at = time.monotonic()
         self.estimated_done = self.measured_done = 0.0
@@ -149,7 +154,7 @@ class _Driver:
             self._queue_cell(cell)
         last_shown = 0.0
         try:
-            while self.pending:
+            while self._fill():
                 ready, _ = self.ray.wait(list(self.pending), num_returns=1,
                                          timeout=PROGRESS_EVERY_S)
                 for ref in ready:
@@ -159,6 +164,7 @@ class _Driver:
                     last_shown = time.monotonic()
         except KeyboardInterrupt:
             print("study: interrupted; stopping the running units", file=sys.stderr, flush=True)
+            self.waiting.clear()
             for ref in self.pending:
                 self.ray.cancel(ref)
             self._write(report=True)
@@ -170,23 +176,32 @@ class _Driver:
 
     def _queue_cell(self, cell: Cell) -> None:
         if trained(self.out, cell) is None:
-            self._submit(Unit(cell))
+            self.waiting.append(Unit(cell))
             return
         for point, _, _ in cell.points:
             if tested(self.out, cell, point) is None:
-                self._submit(Unit(cell, point))
+                self.waiting.append(Unit(cell, point))
 
-    def _submit(self, unit: Unit) -> None:
-        log = cell_dir(self.out, unit.cell) / "logs" / unit.log_name
-        ref = self.remote.options(num_cpus=min(self._cpus(unit), self.total_cpus),
-                                  name=unit.label).remote(str(self.out), unit.args, str(log))
-        self.pending[ref] = unit
+    def _fill(self) -> bool:
+        """Submit waiting units, tests first and in cell order, while they fit; False once
+        nothing is left to run or wait for."""
+        self.waiting.sort(key=lambda u: (u.point is None, self.order[u.cell.name]))
+        busy = sum(self._cpus(u) for u in self.pending.values())
+        while self.waiting and (not self.pending or busy + self._cpus(self.waiting[0])
+                                <= self.total_cpus):
+            unit = self.waiting.pop(0)
+            log = cell_dir(self.out, unit.cell) / "logs" / unit.log_name
+            ref = self.remote.options(num_cpus=self._cpus(unit), name=unit.label).remote(
+                str(self.out), unit.args, str(log))
+            self.pending[ref] = unit
+            busy += self._cpus(unit)
+        return bool(self.pending)
 
     def _cpus(self, unit: Unit) -> int:
-        """A training run's learner and simulators; a test's learner and one simulator."""
-        if unit.point is not None:
-            return 2
-        return 1 + cell_config(self.out, unit.cell).sims.processes
+        """A training run's learner and simulators, a test's learner and one simulator; at
+        most the whole cluster."""
+        wanted = 2 if unit.point is not None else 1 + cell_config(self.out, unit.cell).sims.processes
+        return min(wanted, self.total_cpus)
 
     def _finished(self, unit: Unit, ref: Any) -> None:
         try:
@@ -203,7 +218,7 @@ class _Driver:
         elif unit.attempt < self.study.retries:
             print(f"  retry   {unit.label}: {outcome['error']}", flush=True)
             _event(self.out, "retry", unit=" ".join(unit.args), error=outcome["error"])
-            self._submit(Unit(unit.cell, unit.point, unit.attempt + 1))
+            self.waiting.append(Unit(unit.cell, unit.point, unit.attempt + 1))
         else:
             print(f"  failed  {unit.label}: {outcome['error']}", flush=True)
             _event(self.out, "failed", unit=" ".join(unit.args), error=outcome["error"])
@@ -223,10 +238,11 @@ class _Driver:
 
     def _show_progress(self) -> None:
         running = {u.cell.name for u in self.pending.values()} & self._started_cells()
-        queued = {u.cell.name for u in self.pending.values()} - running
+        queued = {u.cell.name for u in [*self.pending.values(), *self.waiting]} - running
         done = sum(1 for c in self.cells if self._cell_complete(c))
         failed = sum(1 for c in self.cells if failure(self.out, c))
-        left = sum(estimate_s(self.out, self.study, u.cell, u.point) for u in self.pending.values())
+        left = sum(estimate_s(self.out, self.study, u.cell, u.point)
+                   for u in [*self.pending.values(), *self.waiting])
         if self.estimated_done:
             left *= self.measured_done / self.estimated_done
         parallel = max(1, self.total_cpus // 2)
