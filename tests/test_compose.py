@@ -249,14 +249,19 @@ def test_the_study_service_writes_to_the_studies_mount_and_only_when_asked_for()
     assert Path(studies["source"]) == ROOT / "studies" and not studies.get("read_only")
 
 
-def test_the_study_services_command_dry_runs(tmp_path):
+@pytest.mark.parametrize("study", [None, "smoke"], ids=["default-paper", "STUDY=smoke"])
+def test_the_study_services_command_dry_runs(tmp_path, study):
     if subprocess.run([sys.executable, "-m", "tether", "study", "--help"], cwd=ROOT,
                       capture_output=True).returncode != 0:
         pytest.skip("`tether study` is not there yet")
-    if not (ROOT / "configs" / "studies" / "smoke.yaml").exists():
-        pytest.skip("configs/studies/smoke.yaml is not there yet")
-    study = Container(model("study", STUDY="smoke")["services"]["study"], tmp_path / "tether", {})
-    result = subprocess.run([*study.argv(), "--dry-run"], cwd=study.workdir, capture_output=True,
-                            text=True, timeout=120)
+    variables = {} if study is None else {"STUDY": study}
+    service = model("study", **variables)["services"]["study"]
+    if not (ROOT / service["command"][1]).exists():
+        pytest.skip(f"{service['command'][1]} is not there yet")
+    container = Container(service, tmp_path / "tether", {})
+    result = subprocess.run([*container.argv(), "--dry-run"], cwd=container.workdir,
+                            capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stdout + result.stderr
-    assert result.stdout.strip()
+    assert result.stdout.strip()  # the plan: cells and test points
+    out = Path(container.local(service["command"][service["command"].index("--out") + 1]))
+    assert out.parent == tmp_path / "host" / "studies" and not out.exists()  # nothing run
