@@ -44,6 +44,8 @@ def parse_args() -> argparse.Namespace:
     p.add_argument("--updates-per-step", type=int, default=2)
     p.add_argument("--target-every", type=int, default=1000, help="updates between target copies")
     p.add_argument("--epsilon-decay", type=float, default=4e-6, help="per update, 1.0 down to 0.01")
+    p.add_argument("--select-every", type=int, default=10_000, help="vector steps; 0: keep the last")
+    p.add_argument("--select-episodes", type=int, default=10)
     p.add_argument("--eval-episodes", type=int, default=20)
     p.add_argument("--eval-max-ticks", type=int, default=4500)
     p.add_argument("--threads", type=int, default=1)
@@ -90,13 +92,12 @@ class Replay:
                      (self.obs, self.actions, self.rewards, self.next_obs, self.done))
 
 
-def evaluate(q: QNetwork, args: argparse.Namespace) -> tuple[int, int]:
-    """Greedy successes on the first --eval-episodes test seeds, all run side by side."""
-    n = args.eval_episodes
+def evaluate(q: QNetwork, args: argparse.Namespace, stream: str, n: int) -> int:
+    """Greedy successes on the first ``n`` seeds of ``stream``, all run side by side."""
     envs = tether.envs.vector_env(worlds=n, robots=args.robots, scenario=args.scenario,
                                   obstacles=args.obstacles, failures=args.failures,
                                   max_ticks=args.eval_max_ticks)
-    obs, _ = envs.reset(seed=[episode_seed("test", 0, i) for i in range(n)])
+    obs, _ = envs.reset(seed=[episode_seed(stream, args.seed, i) for i in range(n)])
     ended = np.zeros(n, dtype=bool)
     successes = np.zeros(n, dtype=bool)
     while not ended.all():
@@ -106,7 +107,7 @@ def evaluate(q: QNetwork, args: argparse.Namespace) -> tuple[int, int]:
         world_end = (infos["success"] | (infos["tick"] == args.eval_max_ticks))[:: args.robots]
         successes |= ~ended & infos["success"][:: args.robots]
         ended |= world_end
-    return int(successes.sum()), n
+    return int(successes.sum())
 
 
 def main() -> None:
@@ -123,6 +124,7 @@ def main() -> None:
     optimizer = torch.optim.Adam(q.parameters(), lr=args.learning_rate)
     replay = Replay(args.buffer_size)
     updates, episodes, successes = 0, 0, 0
+    best, best_step, best_state = -1, args.total_steps, None
 
     obs, _ = envs.reset(seed=args.seed)
     was_done = np.zeros(envs.num_envs, dtype=bool)
@@ -157,13 +159,22 @@ def main() -> None:
                 updates += 1
                 if updates % args.target_every == 0:
                     q_target.load_state_dict(q.state_dict())
+        if args.select_every and (step + 1) % args.select_every == 0:
+            won = evaluate(q, args, "validation", args.select_episodes)
+            print(f"step {step + 1}: validation {won}/{args.select_episodes}", flush=True)
+            if won > best:
+                best, best_step, best_state = won, step + 1, copy.deepcopy(q.state_dict())
         if (step + 1) % 5000 == 0:
             print(f"step {step + 1}: episodes {episodes}, training successes {successes}, "
                   f"epsilon {epsilon:.3f}, {time.monotonic() - started:.0f} s", flush=True)
 
     train_s = time.monotonic() - started
-    won, n = evaluate(q, args)
-    print(f"result: success_rate={won / n:.3f} episodes={n} training_episodes={episodes} "
+    if best_state is not None:
+        q.load_state_dict(best_state)
+    n = args.eval_episodes
+    won = evaluate(q, args, "test", n)  # the test stream ignores the run seed
+    print(f"result: success_rate={won / n:.3f} episodes={n} kept_step={best_step} "
+          f"training_episodes={episodes} "
           f"vector_steps={args.total_steps} robot_transitions={args.total_steps * envs.num_envs} "
           f"train_s={train_s:.0f} wall_s={time.monotonic() - started:.0f}", flush=True)
 

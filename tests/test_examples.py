@@ -12,12 +12,14 @@ from tests.conftest import ROOT
 
 SHORT = ["--total-steps", "300", "--worlds", "2", "--max-ticks", "100",
          "--eval-episodes", "2", "--eval-max-ticks", "100"]
+SELECT = ["--select-every", "150", "--select-episodes", "2"]
 RESULT = re.compile(r"^result: success_rate=(\d\.\d{3}) episodes=2 ", re.MULTILINE)
 
 
-@pytest.mark.parametrize("script", ["examples/cleanrl_dqn.py", "examples/sb3_dqn.py"])
-def test_example_trains_and_prints_its_success_rate(script):
-    done = subprocess.run([sys.executable, script, *SHORT], cwd=ROOT, capture_output=True,
+@pytest.mark.parametrize(("script", "options"), [("examples/cleanrl_dqn.py", SELECT),
+                                                  ("examples/sb3_dqn.py", [])])
+def test_example_trains_and_prints_its_success_rate(script, options):
+    done = subprocess.run([sys.executable, script, *SHORT, *options], cwd=ROOT, capture_output=True,
                           text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     match = RESULT.search(done.stdout)
