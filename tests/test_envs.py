@@ -156,6 +156,8 @@ def test_reset_seed_reproduces_the_episode_and_its_successors():
 def test_bad_settings_are_refused():
     with pytest.raises(ValueError, match="robots"):
         tether.envs.parallel_env(robots=0)
+    with pytest.raises(ValueError, match="fit around the cylinder"):
+        tether.envs.parallel_env(robots=30)
     with pytest.raises(ValueError, match="gate_opening_m"):
         tether.envs.vector_env(scenario="gate", gate_opening_m=2.0)
     with pytest.raises(ValueError, match="render_mode"):

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 
 from protocol.world import GATE_OPEN_M, EpisodeSpec, Scenario, WorldSettings
+from sim_server.layout import make_layout
 
 
 @dataclass(frozen=True)
@@ -30,7 +31,9 @@ class WorldConfig:
     """proximity model, goal, reward variant, success radius and time limit (max_ticks)."""
 
     def __post_init__(self) -> None:
-        self.spec(env=0, seed=0)  # EpisodeSpec checks every field, and make_layout the robots
+        # refuse at once what the simulator would refuse at the first episode: EpisodeSpec checks
+        # every field, make_layout that the robots fit around the cylinder
+        make_layout(self.spec(env=0, seed=0), self.world)
 
     def spec(self, env: int, seed: int) -> EpisodeSpec:
         """The episode of environment ``env`` (a slot of the sim_server VecEnv) with ``seed``."""
