@@ -72,10 +72,12 @@ class SensorModel:
 
     def readings(self, distance_m: np.ndarray) -> np.ndarray:
         """float32 readings for distances from the body surface (inf or beyond range: 0):
-        float32 as observed and sent, and its exp is twice as fast as float64's. Readings
-        are in [0, 1], so multiplying by whether in range is exact, and faster than a masked
-        store (measured 34 vs 42 µs for 256 robots)."""
+        float32 as observed and sent, and its exp is twice as fast as float64's. A ray that
+        starts inside a body it touches (Box2D lets bodies in contact overlap by a few mm) has
+        a distance just below 0: it reads 1, touching, never more. Readings are then in
+        [0, 1], so multiplying by whether in range is exact, and faster than a masked store."""
         fade = np.exp((distance_m * (-1.0 / self.decay_m)).astype(np.float32))
+        np.minimum(fade, 1.0, out=fade)
         return np.multiply(fade, distance_m <= self.range_m, out=fade)
 
 

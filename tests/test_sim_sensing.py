@@ -150,3 +150,10 @@ def test_matches_box2d_ray_casts_on_random_scenes(proximity):
             compared += reference.size
             hits += np.count_nonzero(reference)
     assert compared == 3 * 28 * SENSOR_COUNT and hits > compared // 10
+
+
+def test_a_ray_starting_inside_a_touching_body_reads_one_not_more():
+    # Box2D lets bodies in contact overlap by a few mm, so a surface distance can be just below 0.
+    readings = sensor_model(WorldSettings()).readings(np.array([-0.004, -1e-7, 0.0, 0.5, np.inf]))
+    assert readings.dtype == np.float32 and readings.max() == 1.0
+    assert list(readings[:3]) == [1.0, 1.0, 1.0] and 0 < readings[3] < 1 and readings[4] == 0
