@@ -76,7 +76,7 @@ def run_study(study_path: Path, out: Path, only: list[str] | None = None,
     os.environ[STUDY_ENV] = str(out)
     import ray
 
-    ray.init(address=address, include_dashboard=False, log_to_driver=False,
+    ray.init(address=address or "local", include_dashboard=False, log_to_driver=False,
              runtime_env={"env_vars": {STUDY_ENV: str(out)}})
     try:
         return _Driver(out, study, found, ray).run()

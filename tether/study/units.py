@@ -22,13 +22,13 @@ import time
 from pathlib import Path
 from typing import Any
 
-from learner.atomic import write_atomically
-from learner.config import load_config
+from learner.atomic import StorageError, write_atomically
+from learner.config import ConfigError, load_config
 from learner.provenance import provenance
 from learner.records import read_events, read_records
 from learner.run_dir import CONFIG_FILE, PROVENANCE_FILE, SUMMARY_FILE
 from tether.evaluate import BEST_FILE, evaluate_checkpoint, select_best
-from tether.launch import run_experiment
+from tether.launch import LaunchError, run_experiment
 from tether.study.results import (
     TESTS_DIR,
     TRAINED_FILE,
@@ -134,13 +134,18 @@ def main(argv: list[str] | None = None) -> int:
     cell = next((c for c in cells(study) if c.name == args.cell), None)
     if cell is None:
         parser.error(f"no cell {args.cell} in {args.out}")
-    if args.unit == "train":
-        train(args.out, study, cell)
-        return 0
-    for point, _, record in cell.points:
-        if point.name == args.point:
-            test(args.out, study, cell, point, record)
+    try:
+        if args.unit == "train":
+            train(args.out, study, cell)
             return 0
+        for point, _, record in cell.points:
+            if point.name == args.point:
+                test(args.out, study, cell, point, record)
+                return 0
+    except (LaunchError, ConfigError, StorageError, OSError) as err:
+        print(f"tether study: {' '.join(sys.argv[2:] if argv is None else argv[1:])}: {err}",
+              flush=True)  # the line the study reports for a failed unit
+        return 1
     parser.error(f"cell {cell.name} has no test point {args.point}")
     return 2
 

@@ -1,0 +1,212 @@
+"""`tether study`: the study file, its cells and test points, and whole studies over real
+processes on a local Ray — killed, continued, failed and redrawn."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from tests.conftest import ROOT, tether
+from tether.study.results import wilson_interval
+from tether.study.spec import StudyError, cells, load_study, matching, parse_study
+
+pytest.importorskip("ray")
+
+METHODS = ("dqn", "ddqn", "ddpg", "td3")
+PAPER_KINDS = ("4r-open", "8r-open", "4r-fail50", "8r-fail50", "4r-cyl2", "4r-gate")
+STUDY_DEADLINE_S = 600.0
+
+
+def test_the_paper_study_lists_24_cells_and_every_test_point():
+    listing = tether("study", "configs/studies/paper.yaml", "--dry-run").stdout.splitlines()
+    trained = [line.split(":")[0] for line in listing if ": train " in line]
+    assert sorted(trained) == sorted(f"{m}-{k}" for m in METHODS for k in PAPER_KINDS)
+    tests = [line for line in listing if line.startswith("    test ")]
+    # Per method: 4r-open 10 points, 8r-open 8, each fail50 cell 4, 4r-cyl2 2, 4r-gate 1.
+    assert len(tests) == 4 * (10 + 8 + 4 + 4 + 2 + 1)
+    assert listing[-1].startswith("24 training cells, 116 test points, 58,000 test episodes")
+
+
+def test_shared_cells_and_points_are_trained_and_tested_once():
+    study, _ = load_study(ROOT / "configs/studies/paper.yaml")
+    found = {c.name: c for c in cells(study)}
+    assert len(found) == 24
+    points = {p.name: (asked, record) for p, asked, record in found["ddqn-4r-open"].points}
+    assert points["4r-open"] == (("scalability", "resilience"), 0)
+    assert points["4r-cyl4"] == (("obstacles", "trajectories_cyl4"), 16)
+    assert set(points) == {"2r-open", "4r-open", "6r-open", "8r-open", "10r-open", "4r-open-fail25",
+                           "4r-open-fail50", "4r-open-fail75", "4r-cyl2", "4r-cyl4"}
+    gate = found["td3-4r-gate"]
+    assert gate.overrides["episodes.gate_curriculum.enabled"] is True
+    assert gate.overrides["episodes.gate_curriculum.every_episodes"] == 25
+    assert [p.name for p, _, _ in gate.points] == ["4r-gate4"]
+    assert [c.name for c in matching(list(found.values()), ["ddqn-*", "*-gate"])] == [
+        "dqn-4r-gate", *(f"ddqn-{k}" for k in PAPER_KINDS), "ddpg-4r-gate", "td3-4r-gate"]
+
+
+def test_several_seeds_name_their_cells():
+    data = _tiny_study() | {"seeds": [0, 1]}
+    assert [c.name for c in cells(parse_study(data))] == ["ddqn-2r-open-s0", "ddqn-2r-open-s1"]
+
+
+@pytest.mark.parametrize(("change", "message"), [
+    ({"speed": 1}, "speed: unknown key"),
+    ({"methods": ["baseline"]}, "methods: 'baseline' is not a learning method"),
+    ({"methods": ["dqn"]}, "training.dqn: required"),
+    ({"experiments": {"e": {"train": ["open"], "test": [{}]}}}, "'open' is not NROBOTSr-CONDITION"),
+    ({"experiments": {"e": {"train": ["4r-windy"], "test": [{}]}}}, "condition 'windy'"),
+    ({"experiments": {"e": {"train": ["4r-open"], "test": [{"obstacles": 2}]}}},
+     "obstacles > 0 goes with scenario: cylinders"),
+    ({"test_episodes": 0}, "test_episodes and test_envs must be >= 1"),
+])
+def test_a_bad_study_file_names_the_key(change, message):
+    with pytest.raises(StudyError, match=message):
+        parse_study(_tiny_study() | change)
+
+
+def test_the_command_line_refuses_a_bad_study_in_one_line(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(_tiny_study() | {"methods": ["baseline"]}))
+    result = tether("study", str(bad), "--out", str(tmp_path / "out"), check=False)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert result.stderr.strip().count("\n") == 0 and "not a learning method" in result.stderr
+    missing = tether("study", "--report", str(tmp_path / "nowhere"), check=False)
+    assert missing.returncode == 2 and "no study.yaml there" in missing.stderr
+
+
+def test_wilson_interval_matches_known_values():
+    assert wilson_interval(5, 10) == pytest.approx((0.2366, 0.7634), abs=1e-4)
+    low, high = wilson_interval(500, 500)
+    assert high == 1.0 and low == pytest.approx(0.99237, abs=1e-5)
+    assert wilson_interval(0, 4) == pytest.approx((0.0, 0.4899), abs=1e-4)
+
+
+def test_a_killed_study_continues_without_training_a_cell_twice(tmp_path):
+    out = tmp_path / "smoke"
+    driver = _start_study("configs/studies/smoke.yaml", out)
+    try:
+        _wait_for(lambda: any(e["event"] == "done" and e["unit"] == "train ddqn-2r-open"
+                              for e in _events(out)), driver, "the first cell's training")
+        driver.send_signal(signal.SIGKILL)  # the driver only: Ray, units and runs must follow
+        driver.wait(timeout=30)
+    finally:
+        if driver.poll() is None:
+            driver.kill()
+    _wait_for(lambda: not _study_processes(out), None, "every process of the study to end")
+
+    again = tether("study", "configs/studies/smoke.yaml", "--out", str(out),
+                   timeout=STUDY_DEADLINE_S)
+    assert "finished, 0 cells failed" in again.stdout
+    assert "cells 2 done, 0 running, 0 queued, 0 failed" in again.stdout
+    trainings = [e for e in _events(out) if e["event"] == "started" and e["unit"].startswith("train")]
+    assert [e["unit"] for e in trainings].count("train ddqn-2r-open") == 1
+    results = json.loads((out / "results.json").read_text())
+    assert len(results["rows"]) == 6 and {c["status"] for c in results["cells"].values()} == {"trained"}
+    row = next(r for r in results["rows"] if r["cell"] == "ddqn-2r-open" and r["point"] == "2r-cyl1")
+    assert row["episodes"] == 4 and row["ci95_low"] <= row["success_rate"] <= row["ci95_high"]
+    assert (out / "models" / "ddqn-2r-fail50.pt").is_file()
+    point = json.loads((out / "cells/ddqn-2r-open/tests/2r-cyl1.json").read_text())
+    assert point["log_matches_test"] is True and (out / point["log"]).is_file()
+    assert point["provenance"]["code"]["commit"]
+    report = (out / "report.md").read_text()
+    for section in ("## Scalability", "## Resilience", "## Trajectories", "## Cells", "## Provenance"):
+        assert section in report
+    for figure in ("scalability.png", "resilience.png", "trajectories-2r-cyl1.png"):
+        assert (out / figure).read_bytes()[:4] == b"\x89PNG" and f"({figure})" in report
+
+    events_before, report_before = len(_events(out)), (out / "report.md").stat().st_mtime_ns
+    finished = tether("study", "configs/studies/smoke.yaml", "--out", str(out), timeout=300)
+    assert finished.returncode == 0 and len(_events(out)) == events_before  # nothing ran
+    assert (out / "report.md").stat().st_mtime_ns > report_before
+    assert "redrew" in tether("study", "--report", str(out)).stdout
+
+
+def test_a_failing_cell_is_retried_then_reported_while_the_rest_completes(tmp_path):
+    study = tmp_path / "broken.yaml"
+    data = _tiny_study() | {
+        "conditions": {"open": {}, "broken": {"set": {"checkpoint": str(tmp_path / "none.pt")}}},
+        "experiments": {"e": {"train": ["2r-open", "2r-broken"], "test": [{}]}},
+        "retries": 1,
+    }
+    study.write_text(yaml.safe_dump(data))
+    out = tmp_path / "out"
+    result = tether("study", str(study), "--out", str(out), timeout=STUDY_DEADLINE_S, check=False)
+    assert result.returncode == 1, result.stderr
+    assert "retry   train ddqn-2r-broken" in result.stdout
+    assert "failed  train ddqn-2r-broken" in result.stdout
+    failed = json.loads((out / "cells/ddqn-2r-broken/failed.json").read_text())
+    assert failed["attempts"] == 2 and "learner exited with status 2" in failed["error"]
+    results = json.loads((out / "results.json").read_text())
+    assert [r["cell"] for r in results["rows"]] == ["ddqn-2r-open"]
+    assert results["cells"]["ddqn-2r-broken"]["status"] == "failed"
+    assert "failed: train ddqn-2r-broken" in (out / "report.md").read_text()
+
+
+def test_a_directory_keeps_one_study(tmp_path):
+    first, second = tmp_path / "a.yaml", tmp_path / "b.yaml"
+    first.write_text(yaml.safe_dump(_tiny_study()))
+    second.write_text(yaml.safe_dump(_tiny_study() | {"test_episodes": 3}))
+    from tether.study.store import prepare
+
+    prepare(tmp_path / "out", first)
+    with pytest.raises(StudyError, match="differs from this one's"):
+        prepare(tmp_path / "out", second)
+
+
+def _tiny_study() -> dict:
+    return {
+        "name": "tiny",
+        "methods": ["ddqn"],
+        "training": {"ddqn": {"config": str(ROOT / "configs/ddqn-throughput.yaml"),
+                              "set": {"episodes.count": 2}}},
+        "conditions": {"open": {}},
+        "set": {"world.max_ticks": 40, "sims.envs": 2, "training.tensorboard": False,
+                "training.checkpoint_every_episodes": 1},
+        "selection": {"episodes": 1},
+        "test_episodes": 2,
+        "test_envs": 2,
+        "experiments": {"e": {"train": ["2r-open"], "test": [{}]}},
+    }
+
+
+def _start_study(study: str, out: Path) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "tether", "study", study, "--out", str(out)],
+                            cwd=ROOT, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+
+
+def _events(out: Path) -> list[dict]:
+    path = out / "events.jsonl"
+    return [json.loads(line) for line in path.read_text().splitlines()] if path.exists() else []
+
+
+def _study_processes(out: Path) -> list[int]:
+    """Processes started for the study in ``out`` (they carry TETHER_STUDY=out)."""
+    marker = f"TETHER_STUDY={out.resolve()}".encode()
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit() and int(entry.name) != os.getpid():
+            try:
+                if marker in (entry / "environ").read_bytes().split(b"\0"):
+                    found.append(int(entry.name))
+            except OSError:
+                continue
+    return found
+
+
+def _wait_for(condition, process: subprocess.Popen | None, what: str) -> None:
+    deadline = time.monotonic() + STUDY_DEADLINE_S
+    while not condition():
+        if process is not None and process.poll() is not None:
+            raise AssertionError(f"the study exited {process.returncode} before {what}")
+        if time.monotonic() > deadline:
+            raise AssertionError(f"no sign of {what} within {STUDY_DEADLINE_S:.0f} s")
+        time.sleep(0.2)
