@@ -16,7 +16,14 @@ import yaml
 
 from learner.run_dir import CONFIG_FILE
 from protocol.schema import SchemaError, from_dict, to_dict
-from protocol.world import GATE_MIN_OPENING_M, GATE_OPEN_M, Scenario, WorldSettings
+from protocol.world import (
+    GATE_MIN_OPENING_M,
+    GATE_OPEN_M,
+    MAX_ATTACHED_ROBOTS,
+    MAX_OBSTACLES,
+    Scenario,
+    WorldSettings,
+)
 
 PolicyName = Literal["random", "baseline", "dqn", "ddqn", "ddpg", "td3"]
 LEARNING_POLICIES = ("dqn", "ddqn", "ddpg", "td3")
@@ -174,6 +181,7 @@ class ExperimentConfig:
             raise ValueError("training.updates_per_env_tick must be > 0")
         if self.episodes.scenario == "cylinders" and self.episodes.obstacles < 1:
             raise ValueError("episodes.obstacles must be >= 1 for the cylinders scenario")
+        _check_episodes(self.episodes)
 
     @property
     def run_dir(self) -> Path:
@@ -189,13 +197,20 @@ def load_config(path: str | Path | None, overrides: dict[str, Any] | None = None
         except OSError as err:
             raise ConfigError(f"cannot read config {path}: {err.strerror}") from None
         except yaml.YAMLError as err:
-            raise ConfigError(f"config {path} is not valid YAML: {err}") from None
+            raise ConfigError(f"config {path} is not valid YAML: {yaml_problem(err)}") from None
     for key, value in (overrides or {}).items():
         data = _with_dotted(data, key.split("."), value)
     try:
         return from_dict(ExperimentConfig, data)
     except SchemaError as err:
         raise ConfigError(f"{path or 'config'}: {err}") from None
+
+
+def yaml_problem(err: yaml.YAMLError) -> str:
+    """A YAML error in one line: where, then what (PyYAML's own text spans several lines)."""
+    mark = getattr(err, "problem_mark", None)
+    where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
+    return where + " ".join(str(getattr(err, "problem", None) or err).split())
 
 
 RESUMABLE_KEYS = ("episodes.count",)
@@ -240,6 +255,29 @@ def _check_loopback(endpoint: str) -> None:
             f"endpoint {endpoint!r} is not loopback: binding another address needs CURVE keys "
             "(set curve.server_certificate and curve.allowed_clients; see `tether keys`)"
         )
+
+
+def _check_episodes(plan: EpisodePlan) -> None:
+    """Refuse, when the config is loaded, episodes the world cannot hold (the simulator would
+    refuse them only once a learner and simulators are running)."""
+    if plan.robots > MAX_ATTACHED_ROBOTS:
+        raise ValueError(f"episodes.robots must be at most {MAX_ATTACHED_ROBOTS}, the most robots "
+                         f"that fit around the cylinder, got {plan.robots}")
+    if not 0 <= plan.obstacles <= MAX_OBSTACLES:
+        raise ValueError(f"episodes.obstacles must be in [0, {MAX_OBSTACLES}], got {plan.obstacles}")
+    if not 0.0 <= plan.failure_max_fraction <= 1.0:
+        raise ValueError("episodes.failure_max_fraction must be in [0, 1] (a share of the robots), "
+                         f"got {plan.failure_max_fraction}")
+    curriculum = plan.gate_curriculum
+    for key, value in (("gate_opening_m", plan.gate_opening_m),
+                       ("gate_curriculum.start_m", curriculum.start_m),
+                       ("gate_curriculum.end_m", curriculum.end_m)):
+        if not GATE_MIN_OPENING_M <= value <= GATE_OPEN_M:
+            raise ValueError(f"episodes.{key} must be in [{GATE_MIN_OPENING_M:g}, {GATE_OPEN_M:g}] "
+                             f"m, got {value}")
+    if curriculum.enabled and (curriculum.step_m <= 0 or curriculum.every_episodes < 1):
+        raise ValueError("episodes.gate_curriculum needs step_m > 0 and every_episodes >= 1, got "
+                         f"{curriculum.step_m} and {curriculum.every_episodes}")
 
 
 def _check_positive(config: ExperimentConfig, keys: tuple[str, ...]) -> None:

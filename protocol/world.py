@@ -7,6 +7,7 @@ physics constants that are not experiment choices (masses, traction) stay in ``s
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -21,6 +22,12 @@ MAX_OBSTACLES = 64
 ATTACH_RADIUS_M = 0.6
 """Distance from the cylinder centre to an attached robot's centre, m (SPEC §1). A wire fact:
 the learner refuses a Step whose live robot is elsewhere (learner/step_checks.py)."""
+ROBOT_RADIUS_M = 0.085
+"""Foot-bot body radius, m (docs/task.md, Robots): with ``ATTACH_RADIUS_M`` it sets how many
+robots fit around the cylinder."""
+MAX_ATTACHED_ROBOTS = int(math.pi / math.asin(ROBOT_RADIUS_M / ATTACH_RADIUS_M))
+"""Most robots that fit side by side on the 0.6 m attachment circle without overlapping (22).
+The simulator refuses an episode with more; the learner's config refuses them when loaded."""
 WHEEL_SPEED_MAX_CM_S = 10.0
 """The wheels' speed limit, cm/s (SPEC §1): an observed wheel speed is never beyond it."""
 

@@ -29,7 +29,12 @@ from __future__ import annotations
 
 import math
 
-from protocol.world import ATTACH_RADIUS_M, WHEEL_SPEED_MAX_CM_S  # noqa: F401 (re-exported)
+from protocol.world import (  # noqa: F401 (re-exported)
+    ATTACH_RADIUS_M,
+    MAX_ATTACHED_ROBOTS,
+    ROBOT_RADIUS_M,
+    WHEEL_SPEED_MAX_CM_S,
+)
 
 # --- time -------------------------------------------------------------------------------------
 TICK_S = 0.1
@@ -70,8 +75,8 @@ CYLINDER_DRAG_PER_S = 3.0
 drag force of mass·3/s·speed, which grades the cylinder's speed with the number of pushers."""
 
 # --- the robots (foot-bots) -------------------------------------------------------------------
-ROBOT_RADIUS_M = 0.085
-"""Foot-bot body radius, m (SPEC §1)."""
+# ROBOT_RADIUS_M: the foot-bot body radius, m, is in protocol.world with MAX_ATTACHED_ROBOTS,
+# the most robots that fit around the cylinder: the learner's config refuses more.
 ROBOT_MASS_KG = 1.6
 """Foot-bot mass, kg (SPEC §1)."""
 AXLE_M = 0.14
@@ -92,8 +97,6 @@ CONTACT_FRICTION = 0.2
 """Coulomb friction between two touching bodies (cylinder, robots, walls, obstacles), unitless:
 Box2D's default. It only matters when bodies rub against each other or against obstacles."""
 
-MAX_ATTACHED_ROBOTS = int(math.pi / math.asin(ROBOT_RADIUS_M / ATTACH_RADIUS_M))
-"""Most robots that fit side by side on the 0.6 m attachment circle without overlapping (22)."""
 
 
 def disc_density(mass_kg: float, radius_m: float) -> float:
