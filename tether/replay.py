@@ -17,7 +17,7 @@ import numpy as np
 from protocol.codec import ProtocolError, decode, encode
 from protocol.log import MessageLogReader
 from protocol.messages import Act, EnvStatus, Hello, Step, Welcome
-from protocol.world import EpisodeSpec
+from protocol.world import EpisodeSpec, WorldSettings
 
 MAX_REPORTED_MISMATCHES = 10
 
@@ -169,24 +169,37 @@ def _mismatch(peer: str, logged: Step, produced: Step | None) -> str:
     return f"{peer}: step {logged.seq} differs in its encoding"
 
 
-def render_episode(path: Path, number: int, out: Path) -> None:
-    """Draw episode ``number`` of the log (see `tether replay info`) to a PNG."""
-    from sim_server.render import render_trajectory
-
+def render_episode(path: Path, number: int, out: Path, *, every: int | None = None,
+                   fps: int | None = None) -> None:
+    """Draw episode ``number`` of the log (see `tether replay info`): its trajectories to a PNG,
+    or, for ``out`` ending in .gif or .mp4, an animation of ``every``-th ticks at ``fps``."""
     for episode in episodes(conversations(path)):
         if episode.number == number:
             break
     else:
         raise FileNotFoundError(f"{path} has no episode {number} (see `tether replay info`)")
+    if not episode.cylinder:
+        raise FileNotFoundError(f"{path}: episode {number} has no logged tick to draw")
     outcome = "success" if episode.success else ("failure" if episode.finished else "unfinished")
-    title = (f"episode {number}: {episode.spec.scenario}, {episode.spec.robots} robots, "
-             f"seed {episode.spec.seed} — {outcome} after {episode.ticks} ticks")
-    render_trajectory(
-        out,
-        cylinder=np.stack(episode.cylinder),
-        robots=np.stack(episode.robots),
-        goal=episode.goal,
-        obstacles=episode.obstacles,
-        walls=episode.walls,
-        title=title,
-    )
+    spec = episode.spec
+    what = f"episode {number}: {spec.scenario}, {spec.robots} robots, seed {spec.seed}"
+    radius = _success_radius(path)
+    arrays = {"cylinder": np.stack(episode.cylinder), "robots": np.stack(episode.robots),
+              "goal": episode.goal, "obstacles": episode.obstacles, "walls": episode.walls,
+              "success_radius_m": radius}
+    if out.suffix.lower() in (".gif", ".mp4"):
+        from sim_server.animate import animate_episode
+
+        animate_episode(out, title=what, outcome=f"{outcome} after {episode.ticks} ticks",
+                        every=every, fps=fps, **arrays)
+        return
+    from sim_server.render import render_trajectory
+
+    render_trajectory(out, title=f"{what} — {outcome} after {episode.ticks} ticks", **arrays)
+
+
+def _success_radius(path: Path) -> float:
+    """The success radius of the logged run (its header holds the resolved config)."""
+    world = MessageLogReader(path).header.get("config", {}).get("world", {})
+    radius = world.get("success_radius_m") if isinstance(world, dict) else None
+    return float(radius) if isinstance(radius, int | float) else WorldSettings().success_radius_m
