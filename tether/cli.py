@@ -12,9 +12,27 @@ from typing import Any
 
 import yaml
 
-from learner.atomic import StorageError
+from learner.atomic import StorageError, write_text_atomically
 from learner.config import ConfigError, ExperimentConfig, load_config, resumed_config
+from learner.run_dir import CONFIG_FILE, MESSAGE_LOG_FILE
+from protocol.log import MessageLogError
+from protocol.world import MAX_ATTACHED_ROBOTS
 from tether.launch import LaunchError
+
+# What a user's input can be refused with: each is reported as one line, never a traceback.
+USER_ERRORS = (ConfigError, StorageError, MessageLogError, FileExistsError, FileNotFoundError,
+               NotADirectoryError, IsADirectoryError)
+
+
+class UsageError(ValueError):
+    """A command-line value the command cannot use; the message names the option."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports a bad argument in one line (with where to look), not the usage."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -24,25 +42,35 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     # Ctrl-C too, even when started from a shell that ignores SIGINT for background jobs.
     signal.signal(signal.SIGINT, signal.default_int_handler)
+    where = " ".join(["tether", args.command, *([args.replay_command]
+                                                 if args.command == "replay" else [])])
     try:
         return args.func(args) or 0
-    except (ConfigError, StorageError, FileExistsError, FileNotFoundError) as err:
-        print(f"tether: {err}", file=sys.stderr)
+    except (*USER_ERRORS, UsageError) as err:
+        print(f"{where}: {_one_line(err)}", file=sys.stderr)
         return 2
     except LaunchError as err:
-        print(f"tether {args.command}: {err}", file=sys.stderr)
+        print(f"{where}: {_one_line(err)}", file=sys.stderr)
         return 1
     except OSError as err:  # a file the command reads or writes: name it, no traceback
-        print(f"tether {args.command}: {err.filename or ''}: {err.strerror or err}", file=sys.stderr)
+        print(f"{where}: {err.filename or ''}: {err.strerror or err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("tether: interrupted", file=sys.stderr)
         return 130
 
 
+def _one_line(err: BaseException) -> str:
+    """The error's message on one line (a YAML error spans several)."""
+    text = " ".join(str(err).split())
+    if isinstance(err, OSError) and err.strerror and err.filename:
+        text = f"{err.filename}: {err.strerror}"
+    return text
+
+
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="tether", description=__doc__)
-    commands = parser.add_subparsers(dest="command", required=True)
+    parser = _Parser(prog="tether", description=__doc__)
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     learn = commands.add_parser("learn", help="run the learner server for one run directory")
     _config_options(learn)
@@ -50,11 +78,12 @@ def _parser() -> argparse.ArgumentParser:
 
     sim = commands.add_parser("sim", help="run a simulator process that serves a learner")
     sim.add_argument("--endpoint", required=True, help="learner endpoint, e.g. tcp://127.0.0.1:5555")
-    sim.add_argument("--envs", type=int, default=1, help="environments stepped together")
+    sim.add_argument("--envs", type=_count, default=1, help="environments stepped together")
     sim.add_argument("--name", help="name in the learner's records (default: sim-HOST-PID)")
     sim.add_argument("--message-log", help="write every message to this file")
-    sim.add_argument("--reply-timeout", type=float, default=60.0, help="seconds to wait for the learner")
-    sim.add_argument("--rejoin", type=float, default=60.0,
+    sim.add_argument("--reply-timeout", type=_seconds, default=60.0,
+                     help="seconds to wait for the learner")
+    sim.add_argument("--rejoin", type=_seconds, default=60.0,
                      help="seconds to keep trying to rejoin a lost learner (0: never)")
     sim.add_argument("--server-key", help="CURVE: the learner's public certificate (NAME.key)")
     sim.add_argument("--key", help="CURVE: this simulator's secret certificate (NAME.key_secret)")
@@ -75,23 +104,33 @@ def _parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--checkpoint", help="act greedily with a trained checkpoint instead")
     evaluate.add_argument("--seed-stream", choices=["test", "validation"], default="test",
                           help="test: the 500 fixed test worlds; validation: model selection")
-    evaluate.add_argument("--episodes", type=int, default=100)
-    evaluate.add_argument("--robots", type=int, default=4)
+    evaluate.add_argument("--episodes", type=_count, default=100)
+    evaluate.add_argument("--robots", type=int, default=4,
+                          help=f"robots on the cylinder, 1 … {MAX_ATTACHED_ROBOTS}")
     evaluate.add_argument("--scenario", choices=["open", "cylinders", "gate"], default="open")
     evaluate.add_argument("--obstacles", type=int, default=None, help="cylinders scenario: discs")
     evaluate.add_argument("--gate-opening", type=float, default=None, help="gate scenario: width, m")
     evaluate.add_argument("--failures", type=float, default=0.0, help="max share of robots failing")
     evaluate.add_argument("--seed", type=int, default=0, help="run seed (test seeds are fixed)")
-    evaluate.add_argument("--sims", type=int, default=1, help="simulator processes")
-    evaluate.add_argument("--envs", type=int, default=None, help="environments per simulator")
-    evaluate.add_argument("--run-dir", type=Path, help="keep the evaluation's run directory here")
+    evaluate.add_argument("--sims", type=_count, default=1, help="simulator processes")
+    evaluate.add_argument("--envs", type=_count, default=None, help="environments per simulator")
+    evaluate.add_argument("--run-dir", type=Path,
+                          help="the evaluation's run directory (default: runs/eval-TIME); it "
+                               "keeps eval.json, the summary printed")
+    evaluate.add_argument("--record", type=Path, metavar="DIR",
+                          help="keep a message log of the test episodes in DIR/messages.tlog, "
+                               "for `tether replay info|verify|render`")
+    evaluate.add_argument("--record-episodes", type=_count, metavar="K",
+                          help="with --record: log only the first K episodes (the same seeds, so "
+                               "the same episodes) instead of all")
     evaluate.set_defaults(func=_cmd_eval)
 
     select = commands.add_parser("select", help="pick a run's best checkpoint on validation seeds")
     select.add_argument("run_dir", type=Path)
-    select.add_argument("--episodes", type=int, default=20, help="validation episodes each")
-    select.add_argument("--every", type=int, default=1, help="try every Nth checkpoint")
-    select.add_argument("--last", type=int, default=None, help="try at most the N newest of those")
+    select.add_argument("--episodes", type=_count, default=20, help="validation episodes each")
+    select.add_argument("--every", type=_count, default=1, help="try every Nth checkpoint")
+    select.add_argument("--last", type=_count, default=None,
+                        help="try at most the N newest of those")
     select.set_defaults(func=_cmd_select)
 
     study = commands.add_parser("study", help="train, select and test every cell of a study, "
@@ -111,7 +150,7 @@ def _parser() -> argparse.ArgumentParser:
     plot = commands.add_parser("plot", help="draw learning curves of one or more run directories")
     plot.add_argument("run_dirs", type=Path, nargs="+")
     plot.add_argument("--out", type=Path, help="PNG file (default: RUN_DIR/curves.png)")
-    plot.add_argument("--window", type=int, default=50, help="episodes in the moving mean")
+    plot.add_argument("--window", type=_count, default=50, help="episodes in the moving mean")
     plot.set_defaults(func=_cmd_plot)
 
     replay = commands.add_parser("replay", help="inspect, verify or render a message log")
@@ -122,12 +161,39 @@ def _parser() -> argparse.ArgumentParser:
     verify = actions.add_parser("verify", help="re-simulate the log and compare bit for bit")
     verify.add_argument("log", type=Path)
     verify.set_defaults(func=_cmd_replay_verify)
-    render = actions.add_parser("render", help="draw an episode's trajectories to a PNG")
+    render = actions.add_parser("render", help="draw an episode: trajectories to a PNG, or an "
+                                "animation to a GIF or MP4")
     render.add_argument("log", type=Path)
     render.add_argument("--episode", type=int, default=0, help="episode number in the log")
-    render.add_argument("--out", type=Path, required=True, help="PNG file to write")
+    render.add_argument("--out", type=Path, required=True,
+                        help="F.png: the trajectories; F.gif or F.mp4 (needs ffmpeg): a video")
+    render.add_argument("--every", type=_count, default=None, metavar="K",
+                        help="video: ticks per frame (default: about 150 frames per episode)")
+    render.add_argument("--fps", type=_count, default=None, help="video: frames per second (15)")
     render.set_defaults(func=_cmd_replay_render)
     return parser
+
+
+def _count(text: str) -> int:
+    """An argparse type: a whole number >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _seconds(text: str) -> float:
+    """An argparse type: a duration >= 0, s."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
+    if not value >= 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0 s, got {text}")
+    return value
 
 
 def _config_options(parser: argparse.ArgumentParser) -> None:
@@ -158,7 +224,16 @@ def _load(args: argparse.Namespace) -> tuple[ExperimentConfig, Path]:
         return resumed_config(args.resume, _overrides(args.set)), args.resume
     config = load_config(args.config, _overrides(args.set))
     run_dir = args.run_dir or Path(config.runs_dir) / f"{config.name}-{time.strftime('%Y%m%d-%H%M%S')}"
+    _check_new_run_dir(run_dir, f", or continue it with --resume {run_dir}")
     return config, run_dir
+
+
+def _check_new_run_dir(run_dir: Path, hint: str = "", option: str = "--run-dir") -> None:
+    """Refuse, before any process starts, a run directory that cannot take a new run."""
+    if run_dir.exists() and not run_dir.is_dir():
+        raise NotADirectoryError(f"{run_dir} is a file, not a directory: choose another {option}")
+    if (run_dir / CONFIG_FILE).exists():
+        raise FileExistsError(f"{run_dir} already holds a run; choose another {option}{hint}")
 
 
 def _cmd_learn(args: argparse.Namespace) -> int:
@@ -182,6 +257,13 @@ def _cmd_learn(args: argparse.Namespace) -> int:
 def _cmd_sim(args: argparse.Namespace) -> int:
     from sim_server.client import SimOptions, default_name, run_simulator
 
+    scheme, sep, address = args.endpoint.partition("://")
+    if not sep or scheme not in ("tcp", "ipc") or not address:
+        raise UsageError(f"--endpoint must be tcp://HOST:PORT or ipc://PATH, got {args.endpoint!r}")
+    for option, path in (("--server-key", args.server_key), ("--key", args.key)):
+        if path and not Path(path).is_file():
+            raise FileNotFoundError(f"{option} {path}: no such certificate file")
+
     options = SimOptions(endpoint=args.endpoint, name=args.name or default_name(), envs=args.envs,
                          reply_timeout_s=args.reply_timeout, rejoin_s=args.rejoin,
                          message_log=args.message_log,
@@ -192,6 +274,10 @@ def _cmd_sim(args: argparse.Namespace) -> int:
 def _cmd_keys(args: argparse.Namespace) -> int:
     from protocol.security import make_certificate
 
+    if args.folder.exists() and not args.folder.is_dir():
+        raise NotADirectoryError(f"{args.folder} is a file, not a folder for the keys")
+    if not args.name or Path(args.name).name != args.name or args.name.startswith("."):
+        raise UsageError(f"--name must be a plain file name (no folders), got {args.name!r}")
     public, secret = make_certificate(args.folder, args.name)
     print(f"tether keys: public certificate {public} (share it), secret {secret} (keep it)")
     return 0
@@ -207,8 +293,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_eval(args: argparse.Namespace) -> int:
-    from tether.evaluate import evaluate
+    from tether.evaluate import EVAL_FILE, check_checkpoint, evaluate, record, same_outcomes
 
+    if args.record_episodes is not None and args.record is None:
+        raise UsageError("--record-episodes K needs --record DIR, where the log goes")
     overrides = {
         "policy": args.policy,
         "seed": args.seed,
@@ -226,7 +314,37 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         overrides["episodes.obstacles"] = args.obstacles
     if args.gate_opening is not None:
         overrides["episodes.gate_opening_m"] = args.gate_opening
-    print(json.dumps(evaluate(overrides, args.config, args.run_dir), indent=2))
+    # Refuse bad input before a learner and simulators start: the config, the directories,
+    # the checkpoint.
+    config = load_config(args.config, overrides)
+    run_dir = args.run_dir or Path(config.runs_dir) / f"eval-{time.strftime('%Y%m%d-%H%M%S')}"
+    _check_new_run_dir(run_dir)
+    recorded = None if args.record is None else min(args.record_episodes or args.episodes,
+                                                     args.episodes)
+    if args.record is not None:
+        _check_new_run_dir(args.record, option="--record")
+        if (args.record / MESSAGE_LOG_FILE).exists():
+            raise FileExistsError(f"{args.record / MESSAGE_LOG_FILE} exists; choose another --record")
+        if args.record.resolve() == run_dir.resolve():
+            raise UsageError("--record DIR must differ from the evaluation's --run-dir")
+    if args.checkpoint:
+        check_checkpoint(Path(args.checkpoint))
+    if recorded == args.episodes:  # every episode: the evaluation itself keeps the log
+        summary = evaluate(overrides, args.config, run_dir, log_dir=args.record)
+    else:
+        summary = evaluate(overrides, args.config, run_dir)
+        if recorded:
+            summary["log"] = str(record(overrides, args.config, args.record, recorded))
+            summary["log_matches_eval"] = same_outcomes(args.record, run_dir)
+    summary = {"run_dir": str(run_dir), **summary}
+    text = json.dumps(summary, indent=2)
+    write_text_atomically(run_dir / EVAL_FILE, text + "\n")
+    print(text)
+    print(f"tether eval: summary in {run_dir / EVAL_FILE}", file=sys.stderr)
+    if "log" in summary:
+        print(f"tether eval: message log of {recorded} episode{'s' * (recorded > 1)} in {summary['log']} "
+              f"(tether replay render {summary['log']} --episode 0 --out episode.gif)",
+              file=sys.stderr)
     return 0
 
 
@@ -269,9 +387,20 @@ def _cmd_replay_verify(args: argparse.Namespace) -> int:
 
 
 def _cmd_replay_render(args: argparse.Namespace) -> int:
+    from sim_server.animate import VIDEO_SUFFIXES, VideoError, check_writer
     from tether.replay import render_episode
 
-    render_episode(args.log, args.episode, args.out)
+    suffix = args.out.suffix.lower()
+    if suffix not in (".png", *VIDEO_SUFFIXES):
+        raise UsageError(f"--out {args.out}: expected a .png, .gif or .mp4 file")
+    if suffix == ".png" and (args.every or args.fps):
+        raise UsageError("--every and --fps are for a video (--out F.gif or F.mp4)")
+    try:
+        if suffix != ".png":
+            check_writer(args.out)  # before the log is read
+        render_episode(args.log, args.episode, args.out, every=args.every, fps=args.fps)
+    except VideoError as err:
+        raise UsageError(str(err)) from None
     print(f"tether replay: wrote {args.out}")
     return 0
 

@@ -12,6 +12,8 @@ import numpy as np
 
 from learner.records import read_records
 
+RECORDS_FILE = "episodes.jsonl"
+
 DEFAULT_WINDOW = 50
 
 
@@ -31,6 +33,9 @@ def plot_run(run_dirs: list[Path], out: Path, window: int = DEFAULT_WINDOW) -> N
 
     figure, (top, bottom) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     for run_dir in run_dirs:
+        if not (run_dir / RECORDS_FILE).is_file():
+            raise FileNotFoundError(f"{run_dir} is not a run directory (no {RECORDS_FILE}); "
+                                    "give one that `tether run` wrote")
         records = read_records(run_dir)
         if not records:
             raise FileNotFoundError(f"{run_dir} has no finished episodes to plot")

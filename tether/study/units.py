@@ -27,7 +27,14 @@ from learner.config import ConfigError, load_config
 from learner.provenance import provenance
 from learner.records import read_events, read_records
 from learner.run_dir import CONFIG_FILE, PROVENANCE_FILE, SUMMARY_FILE
-from tether.evaluate import BEST_FILE, evaluate_checkpoint, select_best
+from tether.evaluate import (
+    BEST_FILE,
+    checkpoint_overrides,
+    evaluate_checkpoint,
+    same_outcomes,
+    select_best,
+)
+from tether.evaluate import record as record_log
 from tether.launch import LaunchError, run_experiment
 from tether.study.results import (
     TESTS_DIR,
@@ -100,11 +107,11 @@ def test(out: Path, study: Study, cell: Cell, point: TestPoint, record: int) -> 
     result["provenance"] = provenance()
     if record:
         log_dir = _fresh(here / f"{point.name}-log")
-        evaluate_checkpoint(model_path(out, cell), world, episodes, min(record, count), "test",
-                            log_dir, message_log=True,
-                            **{"sims.envs": min(study.test_envs, record)})
-        result["log"] = str((log_dir / "messages.tlog").relative_to(out))
-        result["log_matches_test"] = _same_outcomes(log_dir, run_dir)
+        log = record_log(checkpoint_overrides(model_path(out, cell), world, episodes, count, "test",
+                                              **{"sims.envs": min(study.test_envs, record)}),
+                         None, log_dir, min(record, count))
+        result["log"] = str(log.relative_to(out))
+        result["log_matches_test"] = same_outcomes(log_dir, run_dir)
     write_json(point_file(out, cell, point), result)
     return result
 
@@ -114,12 +121,6 @@ def _fresh(run_dir: Path) -> Path:
     if run_dir.exists():
         shutil.rmtree(run_dir)
     return run_dir
-
-
-def _same_outcomes(recorded: Path, full: Path) -> bool:
-    """The recorded episodes ended as the same-numbered episodes of the full test did."""
-    outcome = {r["seed"]: (r["success"], r["ticks"]) for r in read_records(full)}
-    return all(outcome.get(r["seed"]) == (r["success"], r["ticks"]) for r in read_records(recorded))
 
 
 def main(argv: list[str] | None = None) -> int:
