@@ -2,7 +2,7 @@
 
 The baseline (learner/policies.py) turns each robot toward the goal and drives; if the drive,
 the friction or the wiring of observations were wrong it would stop reaching the goal, so its
-success rate is the simulator's end-to-end check (SPEC §1 calibration; the bar: >= 95 % of 100
+success rate is the simulator's end-to-end check (docs/task.md, Robots; the bar: >= 95 % of 100
 open-arena episodes with 4 robots within 4,500 ticks).
 
     python -m bench.baseline_success                      # 2, 4, 8, 10 robots, open arena

@@ -1,4 +1,4 @@
-"""What one learning step and one action cost, on one thread (SPEC §2 networks, batch 100).
+"""What one learning step and one action cost, on one thread (docs/task.md, The learners: batch 100).
 
     python -m bench.update_bench [--quick]
 

@@ -1,4 +1,4 @@
-# ddpg on the open arena with 4 robots: the paper's setting (SPEC §2), 1,000 episodes.
+# ddpg on the open arena with 4 robots: the paper's setting (docs/task.md, The learners), 1,000 episodes.
 # Hyperparameters are the paper's defaults (learner/td3.py); override them under `algorithm:`.
 name: ddpg-open-4
 seed: 0

@@ -1,4 +1,4 @@
-# dqn on the open arena with 4 robots: the paper's setting (SPEC §2), 1,000 episodes.
+# dqn on the open arena with 4 robots: the paper's setting (docs/task.md, The learners), 1,000 episodes.
 # Hyperparameters are the paper's defaults (learner/dqn.py); override them under `algorithm:`.
 name: dqn-open-4
 seed: 0

@@ -1,4 +1,4 @@
-# td3 on the open arena with 4 robots: the paper's setting (SPEC §2), 1,000 episodes.
+# td3 on the open arena with 4 robots: the paper's setting (docs/task.md, The learners), 1,000 episodes.
 # Hyperparameters are the paper's defaults (learner/td3.py); override them under `algorithm:`.
 name: td3-open-4
 seed: 0

@@ -4,8 +4,8 @@ every robot of every world (the paper's centralised training, decentralised exec
     python examples/cleanrl_dqn.py --total-steps 60000
 
 --total-steps counts vector steps: one tick of all --worlds worlds, i.e. worlds x robots robot
-transitions. The hyperparameters are the learner's (learner/dqn.py; SPEC §2) in its throughput
-mode (configs/dqn-throughput.yaml: 2 updates per tick of 8 worlds, ε decay 4e-6 per update).
+transitions. The hyperparameters are the learner's (learner/dqn.py; docs/task.md, The learners) in
+its throughput mode (configs/dqn-throughput.yaml: 2 updates per tick of 8 worlds, ε decay 4e-6 per update).
 At the end the greedy policy is tested on the first --eval-episodes seeds of the project's test
 stream (learner/seeds.py: the worlds `tether eval` uses) and one line is printed:
     result: success_rate=... episodes=... wall_s=...
@@ -53,7 +53,8 @@ def parse_args() -> argparse.Namespace:
 
 
 class QNetwork(nn.Module):
-    """31 -> 64 -> 128 -> 9 (SPEC §2) on observations divided by the learner's fixed scales."""
+    """31 -> 64 -> 128 -> 9 (docs/task.md, The learners) on observations divided by the learner's
+    fixed scales."""
 
     def __init__(self) -> None:
         super().__init__()

@@ -10,8 +10,8 @@ env: when a world ends, all of its slots are done together, so it takes the rese
 not batched. Failures are refused: SB3 cannot leave a failed robot's slot out of its replay.
 
 --total-steps counts vector steps (one tick of every world); the hyperparameters follow the
-learner's DQN (SPEC §2) where SB3 has the same knob, and are not tuned further. At the end the
-greedy policy is tested on the first --eval-episodes seeds of the test stream and one line is
+learner's DQN (docs/task.md, The learners) where SB3 has the same knob, and are not tuned further. At
+the end the greedy policy is tested on the first --eval-episodes seeds of the test stream and one line is
 printed:   result: success_rate=... episodes=... wall_s=...
 """
 

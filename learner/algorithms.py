@@ -11,8 +11,9 @@ The server drives any of them the same way::
     if len(replay) >= algo.config.learning_starts:
         algo.update(replay.sample(algo.config.batch_size, rng))
 
-DDQN and DDPG are not classes of their own but settings of DQN and TD3 (STYLE.md): the name
-fixes those settings, and a config that contradicts them is refused rather than silently changed.
+DDQN and DDPG are not classes of their own but settings of DQN and TD3 (as Stable-Baselines3 makes
+DDPG a TD3 setting): the name fixes those settings, and a config that contradicts them is refused
+rather than silently changed.
 """
 
 from __future__ import annotations

@@ -36,7 +36,7 @@ class ConfigError(ValueError):
 
 @dataclass(frozen=True)
 class GateCurriculum:
-    """Shrinking gate opening (SPEC §1: 10 m down by 0.5 m every 50 episodes to 4 m)."""
+    """Shrinking gate opening (docs/task.md, Scenarios: 10 m down by 0.5 m every 50 episodes to 4 m)."""
 
     enabled: bool = False
     """When on, the gate opening follows this schedule instead of ``episodes.gate_opening_m``."""
@@ -70,7 +70,7 @@ class EpisodePlan:
     """gate scenario: opening width when the curriculum is off, m."""
     gate_curriculum: GateCurriculum = field(default_factory=GateCurriculum)
     failure_max_fraction: float = 0.0
-    """Up to this share of the robots fail during an episode (SPEC failures scenario)."""
+    """Up to this share of the robots fail during an episode (docs/task.md, Scenarios: failures)."""
     seed_stream: Literal["train", "validation", "test"] = "train"
     """Which disjoint family of episode seeds to draw from (see learner.seeds)."""
 
@@ -95,7 +95,7 @@ class SimulatorPlan:
 
 @dataclass(frozen=True)
 class TrainingPlan:
-    """How the learner trains when the policy is a learning algorithm (SPEC §2)."""
+    """How the learner trains when the policy is a learning algorithm (docs/task.md, The learners)."""
 
     updates_per_env_tick: float = 1.0
     """Learning updates per environment tick; 1 is the paper, below 1 the throughput mode."""
@@ -108,7 +108,8 @@ class TrainingPlan:
     device: Literal["auto", "cpu", "cuda"] = "auto"
     """Where the networks live; auto takes a GPU when torch sees one."""
     torch_threads: int = 1
-    """CPU threads torch may use; 1 leaves a core to the simulator (MEASURED.md)."""
+    """CPU threads torch may use; 1 leaves a core to the simulator (docs/performance.md, Probes
+    behind the design)."""
     tensorboard: bool = True
     """Write per-episode scalars to RUN_DIR/tensorboard."""
 
@@ -147,7 +148,7 @@ class ExperimentConfig:
     checkpoint: str | None = None
     """Act greedily with this checkpoint's weights and learn nothing (evaluation)."""
     action_max_cm_s: float = 0.1
-    """Largest wheel-speed change per tick, cm/s (SPEC Actions; 1.0 is the original setup)."""
+    """Largest wheel-speed change per tick, cm/s (docs/task.md, Actions; 1.0 is the original setup)."""
     progress_bar: bool = True
     """Show episodes, moving success rate, exploration and ticks/s while running."""
     message_log: bool = True

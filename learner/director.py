@@ -1,7 +1,7 @@
 """The experiment director: which episode each environment runs next.
 
-The learner, not the simulator, decides the experiment (SPEC §3). Episodes are numbered in the
-order they are handed out; an episode's spec is a pure function of the plan, the run seed and
+The learner, not the simulator, decides the experiment (docs/task.md, The pipeline). Episodes are
+numbered in the order they are handed out; an episode's spec is a pure function of the plan, the run seed and
 its number, so an episode lost with its simulator is handed out again unchanged.
 """
 

@@ -1,11 +1,11 @@
-"""DQN and Double DQN (SPEC §2), one network shared by every robot.
+"""DQN and Double DQN (docs/task.md, The learners), one network shared by every robot.
 
 DQN (Mnih et al. 2015): ε-greedy acting, replay, a target network copied every 1,000 learning
 steps, target y = r + γ·max_a' Q_target(s', a'). Double DQN (van Hasselt et al. 2016) is the same
 algorithm with ``double=True``: the online network picks a' and the target network values it,
 y = r + γ·Q_target(s', argmax_a' Q(s', a')), which removes max's overestimation bias.
 
-A time-out is not terminal (SPEC §1): only ``terminated`` stops bootstrapping, unless
+A time-out is not terminal (docs/task.md, The world): only ``terminated`` stops bootstrapping, unless
 ``terminal_on_timeout`` selects the original setup, which treated the time-out as terminal.
 """
 
@@ -28,7 +28,7 @@ from protocol.messages import OBS_SIZE
 
 @dataclass(frozen=True)
 class DQNConfig(OffPolicySettings):
-    """Hyperparameters of DQN / DDQN; the defaults are the paper's (SPEC §2)."""
+    """Hyperparameters of DQN / DDQN; the defaults are the paper's (docs/task.md, The learners)."""
 
     learning_rate: float = 1e-4
     """Adam step size."""

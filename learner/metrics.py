@@ -1,7 +1,8 @@
 """Where finished episodes are reported besides the record files: TensorBoard and a progress bar.
 
 Every sink takes the same two calls, ``write(record, extra)`` and ``close()``, so the server and
-the algorithms never import TensorBoard or tqdm (SB3's logger backends, STYLE.md).
+the algorithms never import TensorBoard or tqdm (as Stable-Baselines3's logger backends keep its
+algorithms free of them).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The networks of SPEC §2 and the two ways a target network follows its online twin.
+"""The networks (docs/task.md, The learners) and the two ways a target network follows its online twin.
 
 All take scaled observations (``learner.observation``). Hidden sizes are arguments so tests can
 train small versions of the same architectures; the paper's sizes are the config defaults.

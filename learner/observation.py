@@ -1,4 +1,4 @@
-"""Fixed scaling of raw robot observations (SPEC §1) into the networks' input range.
+"""Fixed scaling of raw robot observations (docs/task.md, Observation) into the networks' input range.
 
 The simulator sends raw values in metres, radians and cm/s. The networks see each value divided
 by a fixed scale, chosen so every input lies in about [-1, 1] (goal distances up to ~2.2):

@@ -1,9 +1,10 @@
-"""The replay memory every robot's transitions go into (SPEC §2: one memory, shared network).
+"""The replay memory every robot's transitions go into (docs/task.md, The learners: one memory,
+a shared network).
 
 A preallocated numpy ring buffer: the newest transition overwrites the oldest once it is full.
 It stores raw observations (scaling is the networks' business, see ``learner.observation``) and
 the algorithm's own action (a discrete index or an unscaled continuous point), and it keeps
-``terminated`` apart from ``truncated``: a time-out is not a terminal state (SPEC §1), so the
+``terminated`` apart from ``truncated``: a time-out is not a terminal state (docs/task.md, The world), so the
 target must still bootstrap from it (as SB3's timeout handling does).
 """
 
@@ -45,7 +46,7 @@ _FIELDS = Batch._fields
 
 @dataclass(frozen=True)
 class OffPolicySettings:
-    """What every learner that trains from this replay memory is configured with (SPEC §2);
+    """What every learner that trains from this replay memory is configured with (docs/task.md, The learners);
     the algorithm configs extend it with their own hyperparameters."""
 
     gamma: float = 0.99997

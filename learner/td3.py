@@ -1,4 +1,4 @@
-"""TD3 and DDPG (SPEC §2), one actor and its critics shared by every robot.
+"""TD3 and DDPG (docs/task.md, The learners), one actor and its critics shared by every robot.
 
 TD3 (Fujimoto et al. 2018) fixes DDPG's overestimation with three changes, each a setting here:
   1. clipped double Q: the target takes the min of ``n_critics=2`` target critics;
@@ -10,7 +10,7 @@ policy_delay=1`` (``DDPG_SETTINGS``), as SB3 builds it.
 
 Actions live in the actor's range [-1, 1]² and noise scales are fractions of that (as Fujimoto's
 ``max_action * noise``); ``ContinuousWheelActions`` turns them into cm/s. A time-out is not terminal
-(SPEC §1) unless ``terminal_on_timeout`` selects the original setup.
+(docs/task.md, The world) unless ``terminal_on_timeout`` selects the original setup.
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ DDPG_SETTINGS = {"n_critics": 1, "target_noise": 0.0, "policy_delay": 1}
 
 @dataclass(frozen=True)
 class TD3Config(OffPolicySettings):
-    """Hyperparameters of TD3 / DDPG; the defaults are the paper's TD3 (SPEC §2)."""
+    """Hyperparameters of TD3 / DDPG; the defaults are the paper's TD3 (docs/task.md, The learners)."""
 
     learning_rates: Literal["paper", "td3"] = "paper"
     """Adam step sizes: paper 1e-4 for actor and critic; td3 the TD3 paper's 1e-3."""

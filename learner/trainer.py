@@ -1,8 +1,8 @@
 """Training through the pipeline: turn each Step into transitions, act, learn after replying.
 
 One network acts for every robot of every environment (centralised training, decentralised
-execution, SPEC §2). A transition is (a live robot's observation, its action, its reward, its
-next observation); it is stored only when the robot was alive at both ends, so a failed robot
+execution; docs/task.md, The learners). A transition is (a live robot's observation, its action,
+its reward, its next observation); it is stored only when the robot was alive at both ends, so a failed robot
 teaches nothing. A time-out is stored as truncated, not terminated, so bootstrapping goes on.
 """
 

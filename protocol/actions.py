@@ -1,4 +1,4 @@
-"""What an algorithm's action means as a change of the two wheel speeds (SPEC §1, Actions).
+"""What an algorithm's action means as a change of the two wheel speeds (docs/task.md, Actions).
 
 Every live robot receives (ΔL, ΔR) each tick, in cm/s, which the simulator adds to the current
 wheel speeds and clamps to ±10 cm/s. The value-based methods choose one of 9 discrete actions;
@@ -16,7 +16,7 @@ from typing import Literal, Protocol
 import numpy as np
 
 WHEEL_STEP_CM_S = 0.1
-"""SPEC §1: the discrete step of each wheel, and the paper's continuous range ±0.1 cm/s."""
+"""docs/task.md, Actions: the discrete step of each wheel, and the paper's continuous range ±0.1 cm/s."""
 CONTINUOUS_SCALE_CM_S = {"paper": WHEEL_STEP_CM_S, "original": 1.0}
 """Range of a continuous action per wheel, cm/s: paper ±0.1, the original setup's ±1."""
 ActionScale = Literal["paper", "original"]

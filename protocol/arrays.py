@@ -3,7 +3,7 @@
 An array travels as ``{"dtype": "<f4", "shape": [R, 31], "data": <bytes>}`` (pyzmq's
 ``send_array`` idea): the bytes are the C-order buffer, so packing is one copy and unpacking is
 zero-copy (a read-only view of the received bytes). Lists of floats were measured 20x slower
-(MEASURED.md).
+(docs/performance.md, Probes behind the design).
 
 Both directions check an array against the dtype and shape the receiver expects (a ``None``
 axis may have any length), and check its values: floats finite, bools 0 or 1. This runs for

@@ -25,7 +25,7 @@ from protocol.world import EpisodeSpec, WorldSettings
 
 PROTOCOL_VERSION = 1
 OBS_SIZE = 31
-"""Values per robot observation (SPEC §1): goal, wheels, cylinder, 24 proximity readings."""
+"""Values per robot observation (docs/task.md, Observation): goal, wheels, cylinder, 24 proximity readings."""
 
 
 class EnvStatus(IntEnum):

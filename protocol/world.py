@@ -1,7 +1,7 @@
 """The experiment-level choices that travel from learner to simulator.
 
-The learner directs the experiment (SPEC §3): it sends ``WorldSettings`` once in the handshake
-and one ``EpisodeSpec`` per episode. They live in ``protocol`` because they are wire types; the
+The learner directs the experiment (docs/task.md, The pipeline): it sends ``WorldSettings`` once in
+the handshake and one ``EpisodeSpec`` per episode. They live in ``protocol`` because they are wire types; the
 physics constants that are not experiment choices (masses, traction) stay in ``sim_server``.
 """
 
@@ -13,14 +13,14 @@ from typing import Literal
 
 Scenario = Literal["open", "cylinders", "gate"]
 
-#: Smallest gate opening, four cylinder diameters (SPEC §1, Scenarios).
+#: Smallest gate opening, four cylinder diameters (docs/task.md, Scenarios).
 GATE_MIN_OPENING_M = 4.0
 #: An opening this wide spans the whole arena height: no wall in effect.
 GATE_OPEN_M = 10.0
 MAX_ROBOTS_PER_ENV = 64
 MAX_OBSTACLES = 64
 ATTACH_RADIUS_M = 0.6
-"""Distance from the cylinder centre to an attached robot's centre, m (SPEC §1). A wire fact:
+"""Distance from the cylinder centre to an attached robot's centre, m (docs/task.md, Robots). A wire fact:
 the learner refuses a Step whose live robot is elsewhere (learner/step_checks.py)."""
 ROBOT_RADIUS_M = 0.085
 """Foot-bot body radius, m (docs/task.md, Robots): with ``ATTACH_RADIUS_M`` it sets how many
@@ -29,12 +29,12 @@ MAX_ATTACHED_ROBOTS = int(math.pi / math.asin(ROBOT_RADIUS_M / ATTACH_RADIUS_M))
 """Most robots that fit side by side on the 0.6 m attachment circle without overlapping (22).
 The simulator refuses an episode with more; the learner's config refuses them when loaded."""
 WHEEL_SPEED_MAX_CM_S = 10.0
-"""The wheels' speed limit, cm/s (SPEC §1): an observed wheel speed is never beyond it."""
+"""The wheels' speed limit, cm/s (docs/task.md, Robots): an observed wheel speed is never beyond it."""
 
 
 @dataclass(frozen=True)
 class WorldSettings:
-    """Variants of the world that an experiment may select (SPEC §1)."""
+    """Variants of the world that an experiment may select (docs/task.md, Variants)."""
 
     proximity: Literal["paper", "original"] = "paper"
     """paper: 2 m rays, exponential fade; original: 1 m rays, reading exp(-d)."""

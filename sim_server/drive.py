@@ -1,4 +1,5 @@
-"""The foot-bot's differential drive, as ARGoS's 2-D engine models it (SPEC §1, MEASURED.md).
+"""The foot-bot's differential drive, as ARGoS's 2-D engine models it (docs/task.md, Robots;
+docs/performance.md, Probes behind the design).
 
 Setting a robot's velocity directly, or pushing it with forces, does not work once ground
 friction is modelled by friction joints: the joints eat the injected momentum. What works, and

@@ -1,4 +1,4 @@
-"""An episode's layout: a pure function of (EpisodeSpec, WorldSettings) (SPEC §1).
+"""An episode's layout: a pure function of (EpisodeSpec, WorldSettings) (docs/task.md, The world).
 
 One generator per episode, ``np.random.default_rng(spec.seed)``, drawn in a fixed order:
 cylinder start (x, y), goal (x, y), the robots' shared attachment offset, the scenario's
@@ -19,17 +19,17 @@ from sim_server.physics import ATTACH_RADIUS_M, MAX_ATTACHED_ROBOTS, ROBOT_RADIU
 from sim_server.scenarios import Disc, get_scenario
 
 CYLINDER_START_X_M = (-9.115, -5.885)
-"""Cylinder start x ~ U[-9.115, -5.885], m (SPEC §1)."""
+"""Cylinder start x ~ U[-9.115, -5.885], m (docs/task.md, The world)."""
 CYLINDER_START_Y_M = (-4.115, 4.115)
-"""Cylinder start y ~ U[-4.115, 4.115], m (SPEC §1)."""
+"""Cylinder start y ~ U[-4.115, 4.115], m (docs/task.md, The world)."""
 GOAL_X_M = (3.0, 7.5)
-"""Goal x ~ U[3, 7.5], m (SPEC §1)."""
+"""Goal x ~ U[3, 7.5], m (docs/task.md, The world)."""
 GOAL_Y_M = (-3.0, 3.0)
-"""Goal y ~ U[-3, 3], m (SPEC §1)."""
+"""Goal y ~ U[-3, 3], m (docs/task.md, The world)."""
 FIXED_GOAL_M = (4.5, 0.0)
-"""The goal of the ``goal: fixed`` variant, m, as in the original setup (SPEC §1)."""
+"""The goal of the ``goal: fixed`` variant, m, as in the original setup (docs/task.md, The world)."""
 FAILURE_TICK_END = 2250
-"""A failing robot fails at a tick ~ U{0, ..., 2249} (SPEC §1, failures)."""
+"""A failing robot fails at a tick ~ U{0, ..., 2249} (docs/task.md, Scenarios)."""
 START_CLEARANCE_M = 0.05
 """Obstacles keep at least this gap to the start footprint (cylinder plus robots), m."""
 NEVER = -1

@@ -1,6 +1,6 @@
-"""The 31-value observation of every robot, in its own frame (SPEC §1, observation table).
+"""The 31-value observation of every robot, in its own frame (docs/task.md, Observation).
 
-Raw values, as SPEC asks: distances in m, angles in rad in (-π, π] (0 straight ahead, positive
+Raw values, as docs/task.md asks: distances in m, angles in rad in (-π, π] (0 straight ahead, positive
 counter-clockwise, i.e. to the robot's left), wheel speeds in cm/s. Scaling is the learner's.
 """
 

@@ -1,7 +1,8 @@
-"""Every physical constant of the simulated world, with its unit, in one place (SPEC §1).
+"""Every physical constant of the simulated world, with its unit, in one place (docs/task.md,
+The world and Robots).
 
-Values that SPEC §1 states are cited as such. The paper gives no friction or traction figures,
-so the calibration constants below are chosen here, and the SPEC "calibration" bars that they
+Values that docs/task.md states are cited as such. The paper gives no friction or traction figures,
+so the calibration constants below are chosen here, and the calibration bars that they
 must meet are tests (tests/test_sim_drive.py): 4 attached robots move the cylinder at >= 90 % of
 their wheel speed, 2 robots at >= 50 %, one robot alone far slower, and a cylinder left alone
 stops within about 0.5 s.
@@ -38,7 +39,7 @@ from protocol.world import (  # noqa: F401 (re-exported)
 
 # --- time -------------------------------------------------------------------------------------
 TICK_S = 0.1
-"""Control tick, s: 10 ticks per simulated second, as ARGoS (SPEC §1)."""
+"""Control tick, s: 10 ticks per simulated second, as ARGoS (docs/task.md, The world)."""
 PHYSICS_SUBSTEPS = 1
 """Box2D steps per control tick. One suffices: bodies move at most 1 cm per tick, and the drive
 and friction joints are velocity constraints, exact at any step length (measured: the same
@@ -50,19 +51,20 @@ POSITION_ITERATIONS = 3
 
 # --- arena ------------------------------------------------------------------------------------
 ARENA_HALF_LENGTH_M = 10.0
-"""Half the arena's extent along x, m: the arena is 20 m x 10 m centred at the origin (SPEC §1)."""
+"""Half the arena's extent along x, m: the arena is 20 m x 10 m centred at the origin
+(docs/task.md, The world)."""
 ARENA_HALF_WIDTH_M = 5.0
 """Half the arena's extent along y, m."""
 WALL_THICKNESS_M = 0.1
-"""Thickness of the four border walls, m, which lie inside the 20 m x 10 m border (SPEC §1).
+"""Thickness of the four border walls, m, which lie inside the 20 m x 10 m border (docs/task.md, The world).
 Inside the border is what the start region implies: its margin 0.885 m = wall 0.1 + attachment
 0.6 + robot 0.085 + 0.1 clearance."""
 
 # --- the carried cylinder ---------------------------------------------------------------------
 CYLINDER_RADIUS_M = 0.5
-"""Radius of the object to carry, m (SPEC §1)."""
+"""Radius of the object to carry, m (docs/task.md, The world)."""
 CYLINDER_MASS_KG = 100.0
-"""Mass of the object to carry, kg (SPEC §1)."""
+"""Mass of the object to carry, kg (docs/task.md, The world)."""
 CYLINDER_FRICTION_FORCE_N = 12.0
 """Calibration: Coulomb ground friction of the cylinder, N (μ ≈ 0.012 under 100 kg). Less than
 one robot's traction plus drag margin would let one robot carry it near full speed; more than
@@ -78,10 +80,10 @@ drag force of mass·3/s·speed, which grades the cylinder's speed with the numbe
 # ROBOT_RADIUS_M: the foot-bot body radius, m, is in protocol.world with MAX_ATTACHED_ROBOTS,
 # the most robots that fit around the cylinder: the learner's config refuses more.
 ROBOT_MASS_KG = 1.6
-"""Foot-bot mass, kg (SPEC §1)."""
+"""Foot-bot mass, kg (docs/task.md, Robots)."""
 AXLE_M = 0.14
-"""Distance between the two wheels, m (SPEC §1)."""
-# WHEEL_SPEED_MAX_CM_S: each wheel speed is clamped to ± this, cm/s (SPEC §1); protocol.world
+"""Distance between the two wheels, m (docs/task.md, Robots)."""
+# WHEEL_SPEED_MAX_CM_S: each wheel speed is clamped to ± this, cm/s (docs/task.md, Robots); protocol.world
 # holds it, as the learner checks observed wheel speeds against it.
 ROBOT_TRACTION_FORCE_N = 15.0
 """Calibration: the most force the wheels can exert on the floor, N: ARGoS's 2-D foot-bot model
@@ -91,7 +93,7 @@ ROBOT_TRACTION_TORQUE_N_M = ROBOT_TRACTION_FORCE_N * AXLE_M / 2.0
 force shared by two wheels half an axle from the centre, F_t·axle/2 = 1.05 N·m. Turning an
 attached robot only has to overcome its own inertia (its base turns freely on the gripper), so
 this bound is never reached in practice."""
-# ATTACH_RADIUS_M: the attached robots' distance from the cylinder centre, m (SPEC §1), is in
+# ATTACH_RADIUS_M: the attached robots' distance from the cylinder centre, m (docs/task.md, Robots), is in
 # protocol.world: the learner checks it.
 CONTACT_FRICTION = 0.2
 """Coulomb friction between two touching bodies (cylinder, robots, walls, obstacles), unitless:

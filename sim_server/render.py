@@ -1,4 +1,4 @@
-"""A picture of one episode's trajectories, from plain arrays (SPEC §4, trajectories).
+"""A picture of one episode's trajectories, from plain arrays (docs/task.md, The experiments: trajectories).
 
 matplotlib is imported when a picture is drawn, with the file-only Agg backend, so neither the
 simulator nor a headless machine pays for it otherwise.

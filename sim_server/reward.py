@@ -1,4 +1,4 @@
-"""Per-robot reward and episode end (SPEC §1, Reward; time limit and success).
+"""Per-robot reward and episode end (docs/task.md, Reward; time limit and success).
 
 R = -2 + cos(angle between CG and the cylinder's displacement over the tick) - mean(p), with CG
 the vector cylinder -> goal at the start of the tick and p the robot's 24 readings after it.
@@ -15,11 +15,11 @@ from protocol.world import WorldSettings
 from sim_server.geometry import length
 
 TICK_REWARD = -2.0
-"""The constant part of every tick's reward (SPEC §1)."""
+"""The constant part of every tick's reward (docs/task.md, Reward)."""
 MIN_DISPLACEMENT_M = 1e-4
-"""A cylinder that moved less than this over a tick earns no direction term, m (SPEC §1)."""
+"""A cylinder that moved less than this over a tick earns no direction term, m (docs/task.md, Reward)."""
 ORIGINAL_PENALTY_PER_READING = 0.1
-"""``proximity_penalty: original``: each reading costs 0.1 (SPEC §1)."""
+"""``proximity_penalty: original``: each reading costs 0.1 (docs/task.md, Reward)."""
 
 
 def direction_term(before_xy: np.ndarray, after_xy: np.ndarray, goal_xy: np.ndarray) -> np.ndarray:

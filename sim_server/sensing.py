@@ -1,7 +1,7 @@
-"""The 24 proximity sensors of every robot of every environment, in one numpy pass (SPEC §1).
+"""The 24 proximity sensors of every robot of every environment, in one numpy pass (docs/task.md, Robots).
 
-Sensing dominates the simulator's cost (MEASURED.md): Box2D ray casts through Python
-callbacks cost 1-2.5 µs a ray. Instead the rays of all robots of all environments are
+Sensing dominates the simulator's cost (docs/performance.md, Probes behind the design): Box2D ray
+casts through Python callbacks cost 1-2.5 µs a ray. Instead the rays of all robots of all environments are
 intersected at once, in numpy, with per-environment shape tables:
 
 - the border walls, as the inside of one rectangle (every robot is inside the arena, so a ray
@@ -43,13 +43,13 @@ SENSOR_COUNT = 24
 SENSOR_ANGLES_RAD = 2.0 * math.pi * np.arange(SENSOR_COUNT) / SENSOR_COUNT
 """Direction of each ray in the robot's frame, rad."""
 PAPER_RANGE_M = 2.0
-"""Ray length from the body surface, m (SPEC §1)."""
+"""Ray length from the body surface, m (docs/task.md, Robots)."""
 PAPER_DECAY_M = 0.5
 """Distance over which a reading falls by a factor e, m (chosen; see the module docstring)."""
 ORIGINAL_RANGE_M = 1.0
-"""Ray length of the ``proximity: original`` variant, m (SPEC §1)."""
+"""Ray length of the ``proximity: original`` variant, m (docs/task.md, Robots)."""
 ORIGINAL_DECAY_M = 1.0
-"""Decay length of the ``proximity: original`` variant: reading exp(-d), d in m (SPEC §1)."""
+"""Decay length of the ``proximity: original`` variant: reading exp(-d), d in m (docs/task.md, Robots)."""
 
 _ARENA_INNER_X_M = ARENA_HALF_LENGTH_M - WALL_THICKNESS_M
 _ARENA_INNER_Y_M = ARENA_HALF_WIDTH_M - WALL_THICKNESS_M

@@ -1,4 +1,4 @@
-"""One environment's Box2D world, built from an episode's layout (SPEC §1).
+"""One environment's Box2D world, built from an episode's layout (docs/task.md, The world).
 
 A fresh ``b2World`` per episode: Box2D is deterministic for the same sequence of calls, so the
 same layout and the same actions give the same trajectory bit for bit, and no state leaks
@@ -12,7 +12,7 @@ The gripper: a foot-bot grips with a gripper mounted on a passive turret that tu
 robot's own vertical axis. Gripper and turret are rigid to the cylinder, so the only freedom
 left is the base turning under the turret: a revolute joint between the cylinder and the robot
 whose anchor is the robot's centre. The robot's centre then keeps its place relative to the
-cylinder (0.6 m from its centre) while the base turns freely, as SPEC asks.
+cylinder (0.6 m from its centre) while the base turns freely, as docs/task.md (Robots) describes.
 """
 
 from __future__ import annotations

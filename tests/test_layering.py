@@ -1,4 +1,4 @@
-"""The house rules of STYLE.md: protocol knows no Box2D or torch, the simulator no torch,
+"""The layering of README's 'How it fits together': protocol knows no Box2D or torch, the simulator no torch,
 the learner no Box2D. A simulator process that imported torch would start seconds slower."""
 
 from __future__ import annotations

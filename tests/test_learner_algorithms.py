@@ -15,7 +15,8 @@ from learner.replay import ReplayBuffer
 from learner.td3 import TD3, TD3Config
 from protocol.schema import SchemaError
 
-torch.set_num_threads(1)  # as the learner runs (MEASURED.md: the simulator needs the other core)
+# as the learner runs (docs/performance.md, Probes behind the design: the simulator needs the other core)
+torch.set_num_threads(1)
 PROXIMITY_0 = 7  # toy states are written into observation indices with scale 1
 
 

@@ -1,4 +1,4 @@
-"""Action spaces: what each algorithm action means in wheel-speed changes (SPEC §1, Actions)."""
+"""Action spaces: what each algorithm action means in wheel-speed changes (docs/task.md, Actions)."""
 
 import numpy as np
 import pytest

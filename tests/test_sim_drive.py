@@ -1,4 +1,5 @@
-"""The drive and the calibration bars of SPEC §1 (physics constants in sim_server/physics.py)."""
+"""The drive and the calibration bars of docs/task.md, Robots (physics constants in
+sim_server/physics.py)."""
 
 from __future__ import annotations
 

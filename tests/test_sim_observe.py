@@ -1,4 +1,4 @@
-"""Observation frames and angles, and the reward's sign and magnitude (SPEC §1)."""
+"""Observation frames and angles, and the reward's sign and magnitude (docs/task.md, Observation, Reward)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Episode layouts: pure functions of the seed, within SPEC's ranges, for every scenario."""
+"""Episode layouts: pure functions of the seed, within the ranges of docs/task.md, for every scenario."""
 
 from __future__ import annotations
 

@@ -260,7 +260,7 @@ def test_bad_acts_are_refused_and_leave_the_envs_as_they_were():
 
 
 def test_baseline_carries_the_cylinder_home():
-    """SPEC §1's end-to-end bar, small: the scripted controller succeeds on the open arena."""
+    """The end-to-end bar, small: the scripted controller succeeds on the open arena."""
     specs = [EpisodeSpec(env=0, seed=seed, robots=4) for seed in range(12)]
     outcomes = run_episodes(specs, BaselinePolicy(max_delta_cm_s=0.1), 12, WorldSettings())
     assert len(outcomes) == 12

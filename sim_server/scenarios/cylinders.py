@@ -1,4 +1,4 @@
-"""Static cylinders between the start and the goal (SPEC §1, Scenarios: cylinders(k))."""
+"""Static cylinders between the start and the goal (docs/task.md, Scenarios: cylinders(k))."""
 
 from __future__ import annotations
 
@@ -10,11 +10,11 @@ from protocol.world import EpisodeSpec
 from sim_server.scenarios.base import Disc, Scenario, Statics, register, statics
 
 OBSTACLE_RADIUS_M = 0.5
-"""Radius of each static disc, m (SPEC §1)."""
+"""Radius of each static disc, m (docs/task.md, Scenarios)."""
 OBSTACLE_X_RANGE_M = (-5.0, 0.0)
-"""Disc centres x ~ U[-5, 0], m: between the start region and the goal (SPEC §1)."""
+"""Disc centres x ~ U[-5, 0], m: between the start region and the goal (docs/task.md, Scenarios)."""
 OBSTACLE_Y_RANGE_M = (-4.115, 4.115)
-"""Disc centres y ~ U[-4.115, 4.115], m (SPEC §1)."""
+"""Disc centres y ~ U[-4.115, 4.115], m (docs/task.md, Scenarios)."""
 
 
 @register
@@ -23,7 +23,7 @@ class Cylinders(Scenario):
 
     A disc drawn over the start footprint (possible only when both the cylinder and the disc
     are drawn at the near ends of their ranges) is drawn again, so that no episode starts with
-    bodies inside each other; discs that overlap each other are kept, as SPEC asks.
+    bodies inside each other; discs that overlap each other are kept, as docs/task.md (Scenarios) allows.
     """
 
     name = "cylinders"

@@ -1,4 +1,4 @@
-"""A wall across the arena with one opening (SPEC §1, Scenarios: gate(opening))."""
+"""A wall across the arena with one opening (docs/task.md, Scenarios: gate(opening))."""
 
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ from sim_server.physics import ARENA_HALF_WIDTH_M
 from sim_server.scenarios.base import Disc, Scenario, Statics, register, statics
 
 GATE_THICKNESS_M = 0.5
-"""Thickness of the gate wall along x, m (SPEC §1)."""
+"""Thickness of the gate wall along x, m (docs/task.md, Scenarios)."""
 GATE_X_RANGE_M = (-5.0, 0.0)
-"""The wall's centre line x ~ U[-5, 0], m (SPEC §1)."""
+"""The wall's centre line x ~ U[-5, 0], m (docs/task.md, Scenarios)."""
 
 
 @register
@@ -21,7 +21,7 @@ class Gate(Scenario):
 
     The wall is one box below the opening and one above it (a box of zero height is left out,
     so a 10 m opening is no wall at all). Heights are measured on the arena's outer border, as
-    SPEC does, so an opening against the border loses the border wall's 0.1 m. A wall drawn
+    docs/task.md does, so an opening against the border loses the border wall's 0.1 m. A wall drawn
     over the start footprint (possible only near x = -5) is drawn again.
     """
 

@@ -1,4 +1,4 @@
-"""The open arena: nothing but the border walls (SPEC §1, Scenarios)."""
+"""The open arena: nothing but the border walls (docs/task.md, Scenarios)."""
 
 from __future__ import annotations
 
