@@ -2,9 +2,12 @@
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
-# The pinned CPU torch is installed first so that the open `torch>=2.4` range in
-# pyproject.toml is already satisfied and pip never pulls a multi-GB CUDA build.
+# torch is pinned and installed first, so that the open `torch>=2.4` range in pyproject.toml is
+# already satisfied. From the public index the pinned wheel for Linux is the CUDA build (several
+# GB); `make test TORCH_INDEX=https://download.pytorch.org/whl/cpu` installs the CPU build
+# instead (about 750 MB). Empty, the default, installs the pinned wheel from pip's own index.
 TORCH_PIN := torch==2.13.0
+TORCH_INDEX ?=
 CONFIG ?= configs/default.yaml
 
 .PHONY: run test bench lint clean
@@ -12,7 +15,7 @@ CONFIG ?= configs/default.yaml
 $(BIN)/tether: pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q $(TORCH_PIN)
+	$(BIN)/python -m pip install -q $(if $(TORCH_INDEX),--index-url $(TORCH_INDEX)) $(TORCH_PIN)
 	$(BIN)/python -m pip install -q -e '.[dev]'
 	touch $(BIN)/tether
 
