@@ -24,7 +24,8 @@ CASES = [
     ("learn --set episode.count=3", "episode: unknown key"),
     ("sim --endpoint localhost:5555", "--endpoint must be tcp://HOST:PORT or ipc://PATH"),
     ("sim --endpoint tcp://127.0.0.1:9 --envs 0", "argument --envs: must be >= 1"),
-    ("sim --endpoint tcp://127.0.0.1:9 --server-key {tmp}/learner.key", "no such certificate"),
+    ("sim --endpoint tcp://127.0.0.1:9 --server-key {tmp}/learner.key --key {tmp}/sim.key_secret",
+     "not a readable CURVE certificate"),
     ("run --resume {readme}", "no config.yaml there, so no run to resume"),
     ("run --resume {empty}", "no config.yaml there, so no run to resume"),
     ("run --config {tmp}/missing.yaml", "cannot read config"),
@@ -90,5 +91,6 @@ def test_bad_input_is_one_line_and_a_non_zero_exit(files, line, expected):
     assert result.returncode != 0
     assert "Traceback" not in result.stderr
     assert result.stderr.count("\n") == 1, result.stderr
-    assert result.stderr.startswith("tether") and expected in result.stderr, result.stderr
+    assert result.stderr.startswith(("tether", "sim ")), result.stderr  # the simulator names itself
+    assert expected in result.stderr, result.stderr
     assert not (files["tmp"] / "runs").exists()  # nothing started, no run directory made

@@ -260,9 +260,6 @@ def _cmd_sim(args: argparse.Namespace) -> int:
     scheme, sep, address = args.endpoint.partition("://")
     if not sep or scheme not in ("tcp", "ipc") or not address:
         raise UsageError(f"--endpoint must be tcp://HOST:PORT or ipc://PATH, got {args.endpoint!r}")
-    for option, path in (("--server-key", args.server_key), ("--key", args.key)):
-        if path and not Path(path).is_file():
-            raise FileNotFoundError(f"{option} {path}: no such certificate file")
 
     options = SimOptions(endpoint=args.endpoint, name=args.name or default_name(), envs=args.envs,
                          reply_timeout_s=args.reply_timeout, rejoin_s=args.rejoin,
