@@ -89,9 +89,13 @@ def _table(study: Study, found: list[Cell], name: str, experiment: Any,
         label = cell_info[cell.name]["training_label"]
         cells_out = [f"{cell.method.upper()} {cell.kind}" + (f" seed {cell.seed}" if len(
             study.seeds) > 1 else ""), label]
+        grid = {p.name for p, asked, _ in cell.points if name in asked}
         for point in points:
             row = by_key.get((cell.name, point))
-            cells_out.append("failed" if row is None and status == "failed" else _rate(row))
+            if point not in grid:
+                cells_out.append("—")  # not a point this model is tested at here
+            else:
+                cells_out.append("failed" if row is None and status == "failed" else _rate(row))
             if any(key[2] == point for key in published):
                 value = published.get((cell.method, cell.kind, point))
                 cells_out.append("—" if value is None else f"{value:.1f} %")
