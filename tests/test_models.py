@@ -7,8 +7,8 @@ import json
 from tests.conftest import tether
 
 
-def test_committed_ddqn_carries_the_cylinder_home():
+def test_committed_ddqn_carries_the_cylinder_home(tmp_path):
     result = tether("eval", "--checkpoint", "models/ddqn-open-4.pt", "--robots", "4",
-                    "--episodes", "8", timeout=300)
+                    "--episodes", "8", "--run-dir", str(tmp_path / "eval"), timeout=300)
     summary = json.loads(result.stdout)
     assert summary["episodes"] == 8 and summary["successes"] >= 7

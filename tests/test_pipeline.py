@@ -98,8 +98,9 @@ def test_replay_info_and_render(two_sim_run, tmp_path):
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 10_000
 
 
-def test_eval_prints_a_json_summary():
-    result = tether("eval", "--policy", "baseline", "--robots", "4", "--episodes", "4")
+def test_eval_prints_a_json_summary(tmp_path):
+    result = tether("eval", "--policy", "baseline", "--robots", "4", "--episodes", "4",
+                    "--run-dir", str(tmp_path / "eval"))
     summary = json.loads(result.stdout)
     assert summary["episodes"] == 4
     assert summary["success_rate"] == summary["successes"] / 4

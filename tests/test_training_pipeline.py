@@ -45,7 +45,8 @@ def test_train_checkpoint_select_and_evaluate(tmp_path, algorithm):
     short = tmp_path / "short.yaml"
     short.write_text("world: {max_ticks: 60}\n")
     summary = json.loads(tether("eval", "--config", str(short), "--checkpoint",
-                                str(run_dir / "best.pt"), "--robots", "3", "--episodes", "2").stdout)
+                                str(run_dir / "best.pt"), "--robots", "3", "--episodes", "2",
+                                "--run-dir", str(tmp_path / "eval")).stdout)
     assert summary["episodes"] == 2 and summary["mean_ticks"] <= 60
     assert summary["provenance"]["code"] == origin["code"]
 
