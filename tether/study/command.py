@@ -20,9 +20,10 @@ def study_command(study_path: Path | None, out: Path | None, *, only: list[str] 
         study, _ = load_study(study_path)
         found = matching(cells(study), only)
         check_cell_configs(Path.cwd(), found)
-        from tether.study.estimate import plan_lines
+        from tether.study.estimate import measured_scale, plan_lines
 
-        print("\n".join(plan_lines(Path.cwd(), study, found)))
+        scale = measured_scale(out, Path.cwd(), study, found) if out else None
+        print("\n".join(plan_lines(Path.cwd(), study, found, scale)))
         return 0
     if out is None:
         raise StudyError("tether study needs --out DIR, the study directory")

@@ -22,12 +22,14 @@ from pathlib import Path
 from typing import Any
 
 from tether.lifetime import end_with_parent
-from tether.study.estimate import cell_config, estimate_s
+from tether.study.estimate import cell_config, estimate_s, measured_scale
 from tether.study.results import (
+    EVENTS_FILE,
     FAILED_FILE,
     cell_dir,
     failure,
     gather,
+    read_events,
     tested,
     trained,
     write_json,
@@ -38,7 +40,6 @@ from tether.study.store import prepare
 
 STUDY_ENV = "TETHER_STUDY"
 """Set, to the study directory, in every process a study starts: how to find them all."""
-EVENTS_FILE = "events.jsonl"
 PROGRESS_EVERY_S = 60.0
 STOP_WAIT_S = 15.0
 
@@ -143,7 +144,6 @@ class _Driver:
         self.order = {cell.name: k for k, cell in enumerate(found)}
         self.failed: set[str] = set()
         self.started_at = time.monotonic()
-        self.estimated_done = self.measured_done = 0.0
         self.units_done = 0
 
     def run(self) -> int:
@@ -209,7 +209,7 @@ class _Driver:
         except self.ray.exceptions.RayError as err:  # the worker died, or the task was lost
             outcome = {"ok": False, "error": str(err).strip().splitlines()[0], "wall_s": None}
         if outcome["ok"]:
-            self._account(unit, outcome["wall_s"])
+            self.units_done += 1
             print(f"  done    {unit.label} ({outcome['wall_s'] / 60:.1f} min)", flush=True)
             _event(self.out, "done", unit=" ".join(unit.args), wall_s=outcome["wall_s"])
             if unit.point is None:
@@ -227,11 +227,6 @@ class _Driver:
                        {"unit": unit.label, "attempts": unit.attempt + 1, "error": outcome["error"]})
             self._write(report=True)
 
-    def _account(self, unit: Unit, wall_s: float) -> None:
-        self.units_done += 1
-        self.measured_done += wall_s
-        self.estimated_done += estimate_s(self.out, self.study, unit.cell, unit.point)
-
     def _cell_complete(self, cell: Cell) -> bool:
         return trained(self.out, cell) is not None and all(
             tested(self.out, cell, point) is not None for point, _, _ in cell.points)
@@ -241,10 +236,10 @@ class _Driver:
         queued = {u.cell.name for u in [*self.pending.values(), *self.waiting]} - running
         done = sum(1 for c in self.cells if self._cell_complete(c))
         failed = sum(1 for c in self.cells if failure(self.out, c))
+        scale = measured_scale(self.out, self.out, self.study, self.cells)
         left = sum(estimate_s(self.out, self.study, u.cell, u.point)
+                   * scale.get("train" if u.point is None else "test", 1.0)
                    for u in [*self.pending.values(), *self.waiting])
-        if self.estimated_done:
-            left *= self.measured_done / self.estimated_done
         parallel = max(1, self.total_cpus // 2)
         print(f"study {self.study.name}: cells {done} done, {len(running)} running, "
               f"{len(queued)} queued, {failed} failed; {self.units_done} units done this run; "
@@ -253,14 +248,9 @@ class _Driver:
 
     def _started_cells(self) -> set[str]:
         """Cells with a unit whose task has begun (its `started` event), since this run began."""
-        path = self.out / EVENTS_FILE
         since = time.time() - (time.monotonic() - self.started_at)
-        names = set()
-        for line in path.read_text().splitlines() if path.exists() else []:
-            event = json.loads(line)
-            if event["event"] == "started" and event["time"] >= since:
-                names.add(event["unit"].split()[1])
-        return names
+        return {event["unit"].split()[1] for event in read_events(self.out)
+                if event["event"] == "started" and event["time"] >= since}
 
     def _write(self, report: bool) -> None:
         results = gather(self.out, self.study, cells(self.study))

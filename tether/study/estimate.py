@@ -11,6 +11,7 @@ import math
 from pathlib import Path
 
 from learner.config import ExperimentConfig, load_config
+from tether.study.results import read_events
 from tether.study.spec import Cell, Study, TestPoint
 
 
@@ -38,26 +39,48 @@ def cell_config(root: Path, cell: Cell) -> ExperimentConfig:
     return load_config(root / cell.training.config, cell.overrides)
 
 
-def plan_lines(root: Path, study: Study, found: list[Cell]) -> list[str]:
-    """`--dry-run`'s listing: every cell, every test point, and their estimated cost."""
+def measured_scale(out: Path, root: Path, study: Study, found: list[Cell]) -> dict[str, float]:
+    """Per kind of unit (``train``, ``test``): what the units done in study directory ``out``
+    took, over what the model estimates for them; empty before any is done."""
+    by_name = {cell.name: cell for cell in found}
+    spent: dict[str, list[float]] = {}
+    for event in read_events(out):
+        kind, name, *point = event["unit"].split() if event["event"] == "done" else ("", "")
+        cell = by_name.get(name)
+        target = next((p for p, _, _ in cell.points if [p.name] == point), None) if cell else None
+        if cell is None or (point and target is None):
+            continue
+        actual, estimated = spent.setdefault(kind, [0.0, 0.0])
+        spent[kind] = [actual + event["wall_s"], estimated + estimate_s(root, study, cell, target)]
+    return {kind: actual / estimated for kind, (actual, estimated) in spent.items() if estimated}
+
+
+def plan_lines(root: Path, study: Study, found: list[Cell],
+               scale: dict[str, float] | None = None) -> list[str]:
+    """`--dry-run`'s listing: every cell, every test point, and their estimated cost, rescaled
+    by ``scale`` (``measured_scale``) where given."""
+    scale = scale or {}
     lines, total_train, total_test, episodes = [], 0.0, 0.0, 0
     for cell in found:
         config = cell_config(root, cell)
-        train_s = estimate_s(root, study, cell, None)
+        train_s = estimate_s(root, study, cell, None) * scale.get("train", 1.0)
         total_train += train_s
         lines.append(f"{cell.name}: train {config.episodes.count} episodes with "
                      f"{cell.training.config} ({_h(train_s)})")
         for point, experiments, record in cell.points:
-            test_s = estimate_s(root, study, cell, point)
+            test_s = estimate_s(root, study, cell, point) * scale.get("test", 1.0)
             total_test += test_s
             episodes += study.test_episodes
             kept = f", {record} kept as message logs" if record else ""
             lines.append(f"    test {point.name}: {study.test_episodes} episodes{kept} "
                          f"[{', '.join(experiments)}] ({_h(test_s)})")
     points = sum(len(c.points) for c in found)
+    basis = ("the study file's `estimate:` rates" if not scale else "the study file's `estimate:` "
+             "rates, rescaled by the units already done there: " + ", ".join(
+                 f"{kind} x{factor:.2f}" for kind, factor in sorted(scale.items())))
     lines.append(f"{len(found)} training cells, {points} test points, {episodes:,} test episodes; "
                  f"estimated {_h(total_train)} of training and {_h(total_test)} of tests on one "
-                 "learner+simulator pair (reference rates of the study file's `estimate:`)")
+                 f"learner+simulator pair ({basis})")
     return lines
 
 

@@ -31,6 +31,8 @@ FAILED_FILE = "failed.json"
 TESTS_DIR = "tests"
 RESULTS_JSON = "results.json"
 RESULTS_CSV = "results.csv"
+EVENTS_FILE = "events.jsonl"
+"""When each unit started, finished, was retried or failed (tether.study.engine)."""
 Z_95 = 1.959963984540054
 """Standard normal quantile of 0.975: the 95 % two-sided interval."""
 
@@ -79,6 +81,11 @@ def read_json(path: Path) -> dict[str, Any] | None:
 def write_json(path: Path, data: dict[str, Any]) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     write_text_atomically(path, json.dumps(data, indent=2) + "\n")
+
+
+def read_events(out: Path) -> list[dict[str, Any]]:
+    path = out / EVENTS_FILE
+    return [json.loads(line) for line in path.read_text().splitlines()] if path.exists() else []
 
 
 def trained(out: Path, cell: Cell) -> dict[str, Any] | None:
