@@ -3,11 +3,13 @@
     python -m bench.training_bench [--quick]
 
 For DQN and TD3 (4 robots, one simulator process with one environment, one update per tick):
-runs one training episode through `tether run` (real processes, loopback TCP) and reads its
-ticks per second from the episode record; then times the bare ``update`` of the same networks
-in this process. The ratio says how far the pipeline is from its own floor, the update. On a
-machine with the CPUs for it, the episode runs a second time with `sims.pin_cpus: true` (the
-learner and the simulator pinned apart), printed beside the default with the ratio.
+runs two training episodes through `tether run` (real processes, loopback TCP) and reads the
+second one's ticks per second from its record, after warm-up: the first episode holds the
+start-up and the ticks before the memory holds a batch, when nothing is learned. Then it times
+the bare ``update`` of the same networks in this process. The ratio says how far the pipeline
+is from its own floor, the update. On a machine with the CPUs for it, the episodes run again
+with `sims.pin_cpus: true` (the learner and the simulator pinned apart), printed beside the
+default with the ratio.
 """
 
 from __future__ import annotations
@@ -26,18 +28,18 @@ from tether.affinity import PinningError, this_machine
 from tether.launch import run_experiment
 
 TICKS = {"dqn": 3000, "td3": 600}
-"""Ticks of the one training episode per algorithm (TD3's update is ~10x dearer)."""
+"""Ticks of each of the two training episodes per algorithm (TD3's update is ~10x dearer)."""
 
 
 def pipeline_ticks_per_s(name: str, ticks: int, pinned: bool = False) -> float:
     with tempfile.TemporaryDirectory(prefix="tether-bench-") as scratch:
         run_dir = Path(scratch) / "run"
         run_experiment(f"configs/{name}.yaml", {
-            "episodes.count": 1, "world.max_ticks": ticks, "progress_bar": False,
+            "episodes.count": 2, "world.max_ticks": ticks, "progress_bar": False,
             "training.tensorboard": False, "training.device": "cpu",
             "sims.pin_cpus": pinned}, run_dir)
-        (record,) = read_records(run_dir)
-        return record["ticks"] / record["wall_s"]
+        warm_up, measured = read_records(run_dir)
+        return measured["ticks"] / measured["wall_s"]
 
 
 def bare_updates_per_s(name: str, calls: int) -> float:
