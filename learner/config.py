@@ -191,20 +191,24 @@ class ExperimentConfig:
 
 def load_config(path: str | Path | None, overrides: dict[str, Any] | None = None) -> ExperimentConfig:
     """Read a YAML file (or the defaults), then apply dotted ``key: value`` overrides."""
-    data: Any = {}
-    if path is not None:
-        try:
-            data = yaml.safe_load(Path(path).read_text()) or {}
-        except OSError as err:
-            raise ConfigError(f"cannot read config {path}: {err.strerror}") from None
-        except yaml.YAMLError as err:
-            raise ConfigError(f"config {path} is not valid YAML: {yaml_problem(err)}") from None
+    data: Any = {} if path is None else read_yaml(path, "config")
     for key, value in (overrides or {}).items():
         data = _with_dotted(data, key.split("."), value)
     try:
         return from_dict(ExperimentConfig, data)
     except SchemaError as err:
         raise ConfigError(f"{path or 'config'}: {err}") from None
+
+
+def read_yaml(path: str | Path, what: str) -> Any:
+    """The plain data of YAML file ``path`` (a ``what``: config, study), ``{}`` when empty; a
+    ConfigError in one line naming the file when it cannot be read or parsed."""
+    try:
+        return yaml.safe_load(Path(path).read_text()) or {}
+    except OSError as err:
+        raise ConfigError(f"cannot read {what} {path}: {err.strerror}") from None
+    except yaml.YAMLError as err:
+        raise ConfigError(f"{what} {path} is not valid YAML: {yaml_problem(err)}") from None
 
 
 def yaml_problem(err: yaml.YAMLError) -> str:

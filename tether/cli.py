@@ -174,26 +174,21 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _count(text: str) -> int:
-    """An argparse type: a whole number >= 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
-    return value
+def _at_least(convert: type, minimum: float, noun: str):
+    """An argparse type: ``convert`` of the text, at least ``minimum``."""
+    def parse(text: str):
+        try:
+            value = convert(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {noun}, got {text!r}") from None
+        if not value >= minimum:
+            raise argparse.ArgumentTypeError(f"must be >= {minimum:g}, got {text}")
+        return value
+    return parse
 
 
-def _seconds(text: str) -> float:
-    """An argparse type: a duration >= 0, s."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
-    if not value >= 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0 s, got {text}")
-    return value
+_count = _at_least(int, 1, "a whole number")
+_seconds = _at_least(float, 0.0, "seconds")
 
 
 def _config_options(parser: argparse.ArgumentParser) -> None:

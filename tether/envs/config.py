@@ -18,7 +18,7 @@ class WorldConfig:
     """Scenario, robots and world variants of every episode of an environment."""
 
     scenario: Scenario = "open"
-    """open | cylinders | gate (SPEC §1, Scenarios)."""
+    """open | cylinders | gate (docs/task.md, Scenarios)."""
     robots: int = 4
     """Robots attached to the cylinder, 1 … 22."""
     obstacles: int = 0

@@ -1,6 +1,6 @@
 """Observation and action spaces of one robot, and the decoding of its actions.
 
-Observation: the simulator's 31 raw values (SPEC §1; ``sim_server/observe.py``), bounded by
+Observation: the simulator's 31 raw values (docs/task.md, Observation; ``sim_server/observe.py``), bounded by
 the arena. Actions: the learner's own (``protocol/actions.py``), so a policy trained here acts
 the same in ``tether run``: Discrete(9) wheel steps, or a point of Box(-1, 1, (2,)) scaled to
 ±0.1 cm/s per wheel (``action_scale: original``: ±1 cm/s).

@@ -15,9 +15,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-import yaml
-
-from learner.config import LEARNING_POLICIES, ConfigError, load_config
+from learner.config import LEARNING_POLICIES, ConfigError, load_config, read_yaml
 from protocol.schema import SchemaError, from_dict
 from protocol.world import GATE_MIN_OPENING_M, GATE_OPEN_M, Scenario
 
@@ -175,12 +173,7 @@ class StudyError(ConfigError):
 
 def load_study(path: str | Path) -> tuple[Study, dict[str, Any]]:
     """The study in ``path`` and its plain data, checked key by key."""
-    try:
-        data = yaml.safe_load(Path(path).read_text()) or {}
-    except OSError as err:
-        raise StudyError(f"cannot read study {path}: {err.strerror}") from None
-    except yaml.YAMLError as err:
-        raise StudyError(f"study {path} is not valid YAML: {err}") from None
+    data = read_yaml(path, "study")
     return parse_study(data, str(path)), data
 
 
