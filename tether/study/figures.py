@@ -37,9 +37,11 @@ def heat_map(out: Path, rows: list[dict[str, Any]], columns: list[tuple[str, int
     image = ax.imshow(rate * 100, cmap="viridis", vmin=0, vmax=100, origin="lower",
                       aspect="auto")
     for (y, x), value in np.ndenumerate(rate):
-        text = "—" if np.isnan(value) else f"{value * 100:.1f}"
-        ax.text(x, y, text, ha="center", va="center", fontsize=9,
-                color="white" if np.isnan(value) or value < 0.6 else "black")
+        if np.isnan(value):
+            ax.text(x, y, NOT_RUN, ha="center", va="center", fontsize=7, color="0.45")
+        else:
+            ax.text(x, y, f"{value * 100:.1f}", ha="center", va="center", fontsize=9,
+                    color="white" if value < 0.6 else "black")
     ax.set_xticks(range(len(columns)), [f"{m.upper()}\n{n} robots" for m, n in columns])
     ax.set_yticks(range(len(test_robots)), [str(n) for n in test_robots])
     ax.set_xlabel("trained on")
