@@ -128,6 +128,16 @@ def test_a_killed_study_continues_without_training_a_cell_twice(tmp_path):
     assert (out / "report.md").stat().st_mtime_ns > report_before
     assert "redrew" in tether("study", "--report", str(out)).stdout
 
+    # A fresh checkout holds only the committed results.json and models: nothing is redone.
+    seeded = tmp_path / "seeded"
+    (seeded / "models").mkdir(parents=True)
+    for model in (out / "models").glob("*.pt"):
+        (seeded / "models" / model.name).write_bytes(model.read_bytes())
+    (seeded / "results.json").write_text((out / "results.json").read_text())
+    continued = tether("study", "configs/studies/smoke.yaml", "--out", str(seeded), timeout=300)
+    assert "8 finished units read back" in continued.stdout and not _events(seeded)
+    assert json.loads((seeded / "results.json").read_text())["rows"] == results["rows"]
+
 
 def test_a_failing_cell_is_retried_then_reported_while_the_rest_completes(tmp_path):
     study = tmp_path / "broken.yaml"

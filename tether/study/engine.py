@@ -30,6 +30,7 @@ from tether.study.results import (
     failure,
     gather,
     read_events,
+    restore,
     tested,
     trained,
     write_json,
@@ -74,6 +75,9 @@ def run_study(study_path: Path, out: Path, only: list[str] | None = None,
     study = prepare(out, study_path)
     found = matching(cells(study), only)
     check_cell_configs(out, found)
+    restored = restore(out, study, found)
+    if restored:
+        print(f"study: {restored} finished units read back from {out / 'results.json'}", flush=True)
     os.environ[STUDY_ENV] = str(out)
     import ray
 

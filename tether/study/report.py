@@ -12,9 +12,8 @@ from pathlib import Path
 from typing import Any
 
 from learner.atomic import write_text_atomically
-from learner.config import load_config
-from learner.run_dir import CONFIG_FILE
 from tether.study import figures
+from tether.study.estimate import cell_config
 from tether.study.results import cell_dir
 from tether.study.spec import KIND_PATTERN, Cell, Study, cells
 from tether.study.store import paper_numbers
@@ -144,12 +143,13 @@ def _trajectories(out: Path, study: Study, found: list[Cell], name: str, experim
             best = max(candidates, key=lambda r: r["success_rate"])
             cell = next(c for c in found if c.name == best["cell"])
             result = read_json(cell_dir(out, cell) / "tests" / f"{best['point']}.json") or {}
-            logged = list(episodes(conversations(out / result["log"]))) if result.get("log") else []
+            log = out / result["log"] if result.get("log") else None
+            logged = list(episodes(conversations(log))) if log and log.is_file() else []
             done = [e for e in logged if e.finished]
             shown = ([e for e in done if e.success][:TRAJECTORY_SHOWN]
                      + [e for e in done if not e.success][:TRAJECTORY_SHOWN])
             panels.append((f"{method.upper()} ({cell.kind})", shown))
-            radius = load_config(cell_dir(out, cell) / "run" / CONFIG_FILE).world.success_radius_m
+            radius = cell_config(out, cell).world.success_radius_m
             chosen.append(f"{method.upper()}: {cell.name} ({_rate(best)})")
             where = best["point"]
         if not chosen:

@@ -143,7 +143,36 @@ def _row(cell: Cell, point: TestPoint, experiments: tuple[str, ...],
         "training_wall_s": training.get("wall_s"), "training_env_ticks": training.get("env_ticks"),
         "training_episodes": training.get("episodes"),
         "selected_checkpoint": training.get("selected_checkpoint"),
+        "test_provenance": result.get("provenance"),
     }
+
+
+def restore(out: Path, study: Study, found: list[Cell]) -> int:
+    """Write back the unit files that ``out/results.json`` records but ``out`` lacks — a study
+    directory seeded with a committed results.json and its models continues from them. Returns
+    how many files it wrote. A cell counts as trained only with its model in ``models/``."""
+    results = read_json(out / RESULTS_JSON)
+    if results is None:
+        return 0
+    written = 0
+    by_name = {cell.name: cell for cell in found}
+    for name, entry in results.get("cells", {}).items():
+        cell = by_name.get(name)
+        if cell is None or not entry.get("training") or not model_path(out, cell).is_file():
+            continue
+        if trained(out, cell) is None:
+            write_json(cell_dir(out, cell) / TRAINED_FILE, entry["training"])
+            written += 1
+        for row in (r for r in results.get("rows", []) if r["cell"] == name):
+            point = next((p for p, _, _ in cell.points if p.name == row["point"]), None)
+            if point is not None and tested(out, cell, point) is None:
+                write_json(point_file(out, cell, point), {
+                    "episodes": row["episodes"], "successes": row["successes"],
+                    "success_rate": row["success_rate"], "mean_ticks": row["mean_ticks"],
+                    "wall_s": row["test_wall_s"], "provenance": row.get("test_provenance"),
+                    "restored_from": RESULTS_JSON})
+                written += 1
+    return written
 
 
 def write_results(out: Path, results: dict[str, Any]) -> None:

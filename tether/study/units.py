@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from learner.atomic import StorageError, write_atomically
-from learner.config import ConfigError, load_config
+from learner.config import ConfigError
 from learner.provenance import provenance
 from learner.records import read_events, read_records
 from learner.run_dir import CONFIG_FILE, PROVENANCE_FILE, SUMMARY_FILE
@@ -36,6 +36,7 @@ from tether.evaluate import (
 )
 from tether.evaluate import record as record_log
 from tether.launch import LaunchError, run_experiment
+from tether.study.estimate import cell_config
 from tether.study.results import (
     TESTS_DIR,
     TRAINED_FILE,
@@ -94,7 +95,7 @@ def training_wall_s(run_dir: Path) -> float:
 def test(out: Path, study: Study, cell: Cell, point: TestPoint, record: int) -> dict[str, Any]:
     """Test the cell's model at ``point``; keep message logs of ``record`` episodes."""
     here = cell_dir(out, cell) / TESTS_DIR
-    world = load_config(cell_dir(out, cell) / RUN_DIR / CONFIG_FILE).world
+    world = cell_config(out, cell).world  # the cell's own config: no run directory needed
     episodes = {"robots": point.robots, "scenario": point.scenario, "obstacles": point.obstacles,
                 "gate_opening_m": point.gate_opening_m, "failure_max_fraction": point.failures}
     count = study.test_episodes
