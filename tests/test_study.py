@@ -89,6 +89,7 @@ def test_wilson_interval_matches_known_values():
     assert wilson_interval(0, 4) == pytest.approx((0.0, 0.4899), abs=1e-4)
 
 
+@pytest.mark.timeout(3 * STUDY_DEADLINE_S)  # four study runs; each wait has its own deadline
 def test_a_killed_study_continues_without_training_a_cell_twice(tmp_path):
     out = tmp_path / "smoke"
     driver = _start_study("configs/studies/smoke.yaml", out)
@@ -139,6 +140,7 @@ def test_a_killed_study_continues_without_training_a_cell_twice(tmp_path):
     assert json.loads((seeded / "results.json").read_text())["rows"] == results["rows"]
 
 
+@pytest.mark.timeout(STUDY_DEADLINE_S)
 def test_a_failing_cell_is_retried_then_reported_while_the_rest_completes(tmp_path):
     study = tmp_path / "broken.yaml"
     data = _tiny_study() | {
