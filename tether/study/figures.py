@@ -79,12 +79,14 @@ def resilience_bars(out: Path, rows: list[dict[str, Any]], methods: list[str],
                    yerr=[low, high], capsize=2, error_kw={"linewidth": 0.8})
         ax.set_xticks(range(len(groups)),
                       [f"{m.upper()}\ntrained {f * 100:g} %" for m, f in groups], fontsize=8)
+        ax.set_xlim(-0.5, len(groups) - 0.5)
         ax.set_ylim(0, 105)
         ax.set_ylabel("success (%)")
         ax.set_title(f"Resilience, {robots} robots")
         ax.grid(axis="y", alpha=0.3)
-    axes[0, 0].legend(fontsize=8, ncol=len(test_failures), loc="lower left")
-    fig.tight_layout()
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=8, ncol=len(test_failures), loc="upper center")
+    fig.tight_layout(rect=(0, 0, 1, 0.94))
     fig.savefig(out, dpi=120)
     plt.close(fig)
 
