@@ -7,7 +7,9 @@ plus the start-up of each run. A running study rescales it by what its finished 
 
 from __future__ import annotations
 
+import json
 import math
+from functools import lru_cache
 from pathlib import Path
 
 from learner.config import ExperimentConfig, load_config
@@ -35,8 +37,14 @@ def estimate_s(root: Path, study: Study, cell: Cell, point: TestPoint | None) ->
 
 
 def cell_config(root: Path, cell: Cell) -> ExperimentConfig:
-    """The run config a cell trains with."""
-    return load_config(root / cell.training.config, cell.overrides)
+    """The run config a cell trains with. Read once per study run: a study directory's copies
+    of its configs do not change under it, and the progress line asks for every pending unit's."""
+    return _load(root / cell.training.config, json.dumps(cell.overrides, sort_keys=True))
+
+
+@lru_cache(maxsize=256)
+def _load(path: Path, overrides: str) -> ExperimentConfig:
+    return load_config(path, json.loads(overrides))
 
 
 def measured_scale(out: Path, root: Path, study: Study, found: list[Cell]) -> dict[str, float]:

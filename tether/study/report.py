@@ -8,6 +8,7 @@ training config its model came from, so no figure of a faster variant passes for
 from __future__ import annotations
 
 import time
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -127,7 +128,6 @@ def _trajectories(out: Path, study: Study, found: list[Cell], name: str, experim
                   rows: list[dict[str, Any]]) -> list[str]:
     """Per test point a figure: for each method, the best of its cells there (by test
     success), a few of its recorded successes and failures."""
-    from tether.replay import conversations, episodes
     from tether.study.results import read_json
 
     lines = []
@@ -144,10 +144,7 @@ def _trajectories(out: Path, study: Study, found: list[Cell], name: str, experim
             cell = next(c for c in found if c.name == best["cell"])
             result = read_json(cell_dir(out, cell) / "tests" / f"{best['point']}.json") or {}
             log = out / result["log"] if result.get("log") else None
-            logged = list(episodes(conversations(log))) if log and log.is_file() else []
-            done = [e for e in logged if e.finished]
-            shown = ([e for e in done if e.success][:TRAJECTORY_SHOWN]
-                     + [e for e in done if not e.success][:TRAJECTORY_SHOWN])
+            shown = _shown_episodes(log, log.stat().st_mtime_ns) if log and log.is_file() else []
             panels.append((f"{method.upper()} ({cell.kind})", shown))
             radius = cell_config(out, cell).world.success_radius_m
             chosen.append(f"{method.upper()}: {cell.name} ({_rate(best)})")
@@ -161,6 +158,17 @@ def _trajectories(out: Path, study: Study, found: list[Cell], name: str, experim
                   f"{experiment.record_episodes} test episodes, kept as message logs; "
                   "`tether replay render` draws any of them alone.", ""]
     return lines
+
+
+@lru_cache(maxsize=64)
+def _shown_episodes(log: Path, mtime_ns: int) -> list[Any]:
+    """A few finished successes and failures of message log ``log``; decoded once per version
+    of the file, as a running study redraws its report after every finished cell."""
+    from tether.replay import conversations, episodes
+
+    done = [e for e in episodes(conversations(log)) if e.finished]
+    return ([e for e in done if e.success][:TRAJECTORY_SHOWN]
+            + [e for e in done if not e.success][:TRAJECTORY_SHOWN])
 
 
 def _point_name(point: Any, robots: int) -> str:
