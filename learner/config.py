@@ -94,6 +94,29 @@ class SimulatorPlan:
 
 
 @dataclass(frozen=True)
+class StopWhen:
+    """Early stop (docs/training.md, Stopping early): each checkpoint is validated greedily on
+    validation seeds, as `tether select` does, and the run ends at the first that reaches
+    ``validation_success``."""
+
+    validation_success: float
+    """Stop at the first checkpoint whose validation success rate is at least this, in [0, 1]."""
+    validation_episodes: int = 20
+    """Validation episodes per checkpoint: the first N of the validation seeds, as select's."""
+    training_success: float = 0.0
+    """Validate a checkpoint only when at least this share, in [0, 1], of the training episodes
+    since the one before succeeded; a validation costs seconds, and an early checkpoint that
+    the exploring policy rarely succeeds with rarely validates. 0 validates every one."""
+
+    def __post_init__(self) -> None:
+        for key in ("validation_success", "training_success"):
+            if not 0.0 <= getattr(self, key) <= 1.0:
+                raise ValueError(f"{key} must be in [0, 1] (a success rate), got {getattr(self, key)}")
+        if self.validation_episodes < 1:
+            raise ValueError(f"validation_episodes must be >= 1, got {self.validation_episodes}")
+
+
+@dataclass(frozen=True)
 class TrainingPlan:
     """How the learner trains when the policy is a learning algorithm (docs/task.md, The learners)."""
 
@@ -112,6 +135,8 @@ class TrainingPlan:
     behind the design)."""
     tensorboard: bool = True
     """Write per-episode scalars to RUN_DIR/tensorboard."""
+    stop_when: StopWhen | None = None
+    """Stop training early once a checkpoint validates at a target; none trains every episode."""
 
 
 @dataclass(frozen=True)
@@ -178,6 +203,11 @@ class ExperimentConfig:
             default_config(self.policy, self.algorithm)
         elif self.algorithm:
             raise ValueError(f"algorithm: only the learning policies take settings, not {self.policy}")
+        if self.training.stop_when is not None and (self.policy not in LEARNING_POLICIES
+                                                     or self.checkpoint is not None):
+            raise ValueError("training.stop_when: only a run that trains (policy: "
+                             f"{' | '.join(LEARNING_POLICIES)}, no checkpoint) writes checkpoints "
+                             "to validate")
         if self.training.updates_per_env_tick <= 0:
             raise ValueError("training.updates_per_env_tick must be > 0")
         if self.episodes.scenario == "cylinders" and self.episodes.obstacles < 1:

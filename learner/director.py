@@ -25,14 +25,22 @@ class Director:
         self._next = 0
         self._returned: list[int] = []  # aborted episodes, handed out again first (lowest first)
         self._running: set[int] = set()
+        self.stopped = False
+        """Stopped early (learner.early_stop): nothing more is handed out or finishes."""
 
     @property
     def complete(self) -> bool:
-        """Every episode of the plan has finished."""
-        return self.finished >= self.plan.count
+        """Every episode of the plan has finished, or the plan was stopped early."""
+        return self.stopped or self.finished >= self.plan.count
+
+    def stop(self) -> None:
+        """End the plan now: the episodes still running are dropped, none is handed out."""
+        self.stopped = True
 
     def next_episode(self, env: int) -> tuple[int, EpisodeSpec] | None:
         """The next episode for environment ``env``, or None when none is left to hand out."""
+        if self.stopped:
+            return None
         if self._returned:
             index = heapq.heappop(self._returned)
         elif self._next < self.plan.count:

@@ -27,6 +27,7 @@ from pathlib import Path
 from learner.atomic import remove_stray_temporaries, write_text_atomically
 from learner.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from learner.director import Director
+from learner.early_stop import EarlyStop
 from learner.records import EventWriter
 from learner.replay_journal import ReplayJournal
 from learner.run_dir import CHECKPOINT_DIR, RESUME_FILE
@@ -48,6 +49,7 @@ class RunCheckpointer:
         stats: Counter[str],
         journal: ReplayJournal | None,
         events: EventWriter,
+        early_stop: EarlyStop | None = None,
     ) -> None:
         self.run_dir = run_dir
         self.every = every
@@ -56,6 +58,7 @@ class RunCheckpointer:
         self.stats = stats
         self.journal = journal
         self.events = events
+        self.early_stop = early_stop
 
     def episode_recorded(self) -> None:
         """Called by the server once a finished episode's record is written."""
@@ -80,6 +83,8 @@ class RunCheckpointer:
         if self.journal is not None:
             self.journal.prune()
         self.events.write("checkpoint", episodes=finished, model=model)
+        if self.early_stop is not None:
+            self.early_stop.checkpoint_written(self.run_dir / CHECKPOINT_DIR / model, self.every)
 
 
 def resume_run(

@@ -15,6 +15,7 @@ from learner.atomic import write_text_atomically
 from learner.config import ExperimentConfig, dump_config
 from learner.controller import Controller, GreedyPolicy, PolicyController
 from learner.director import Director
+from learner.early_stop import EarlyStop
 from learner.metrics import ProgressSink, Sinks, TensorBoardSink
 from learner.policies import BaselinePolicy, RandomPolicy
 from learner.provenance import provenance
@@ -80,7 +81,8 @@ def learn(config: ExperimentConfig, run_dir: Path, *, resume: bool = False) -> d
             journal = ReplayJournal(run_dir / REPLAY_DIR, trainer.replay)
         checkpointer = RunCheckpointer(run_dir, every=config.training.checkpoint_every_episodes,
                                        trainer=trainer, director=director, stats=stats,
-                                       journal=journal, events=events)
+                                       journal=journal, events=events,
+                                       early_stop=_early_stop(config, run_dir, director, events))
     first = 0
     if resume:
         first = resume_run(run_dir, trainer=trainer, director=director, stats=stats,
@@ -114,6 +116,13 @@ def learn(config: ExperimentConfig, run_dir: Path, *, resume: bool = False) -> d
     summary = summarize(read_records(run_dir)) | {"provenance": origin}
     write_text_atomically(run_dir / SUMMARY_FILE, json.dumps(summary, indent=2) + "\n")
     return summary
+
+
+def _early_stop(config: ExperimentConfig, run_dir: Path, director: Director,
+                events: EventWriter) -> EarlyStop | None:
+    if config.training.stop_when is None:
+        return None
+    return EarlyStop(config, run_dir, director, events)
 
 
 def _sinks(config: ExperimentConfig, run_dir: Path, controller: Controller, first: int) -> Sinks:

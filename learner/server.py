@@ -284,9 +284,10 @@ class LearnerServer:
             # Hold the episodes until every expected simulator is in, so they share the work.
             return Act(seq=step.seq, actions=actions)
         resets = self._resets(session)
-        if self.director.complete and not any(session.episodes):
-            # Only when every episode has finished: until then an idle simulator stays, to take
-            # over the episodes of one that fails.
+        if self.director.complete and (self.director.stopped or not any(session.episodes)):
+            # Only when every episode has finished (or the run stopped early, dropping the
+            # episodes in flight): until then an idle simulator stays, to take over the
+            # episodes of one that fails.
             del self.sessions[identity]
             self.controller.forget(session.name)
             self._event("left", sim=session.name, why="run complete")
@@ -313,7 +314,7 @@ class LearnerServer:
         """Add the tick's rewards to each episode and record the episodes that ended."""
         for env, status in enumerate(step.status):
             episode = session.episodes[env]
-            if episode is None:
+            if episode is None or self.director.stopped:
                 continue
             rows = step.reward[starts[env] : starts[env + 1]]
             episode.return_sum += float(rows.mean())
@@ -342,7 +343,12 @@ class LearnerServer:
         session.episodes[env] = None
         self.stats["episodes_finished"] += 1
         if self.on_episode_recorded is not None:
+            began = time.monotonic()
             self.on_episode_recorded()
+            # The hook's time (a checkpoint, a validation) was the learner's, while the
+            # simulators waited for it: it does not count as their silence.
+            for waiting in self.sessions.values():
+                waiting.last_seen += time.monotonic() - began
 
     def _resets(self, session: SimSession) -> list[EpisodeSpec]:
         """Start the director's next episodes in this simulator's free environments."""

@@ -28,6 +28,9 @@ ENDPOINT_WAIT_S = 60.0
 SIM_EXIT_WAIT_S = 15.0
 STOP_WAIT_S = 5.0
 POLL_S = 0.05
+VALIDATION_WAIT_S = 600.0
+"""How long the simulators of a run that stops early wait for an answer: the learner validates
+each checkpoint before it answers them again (learner.early_stop)."""
 RESTART_DELAY_S = 1.0
 """Pause before starting a failed simulator again: no tight loop of crashes, and the learner
 sees its old session fall silent before the new one takes over its name."""
@@ -54,13 +57,15 @@ def run_experiment(
         cpus = this_machine(config.training.torch_threads) if config.sims.pin_cpus else None
     except PinningError as err:
         raise LaunchError(str(err)) from None
-    launch(learner_args, run_dir, config.sims, cpus)
+    waits = VALIDATION_WAIT_S if config.training.stop_when is not None else None
+    launch(learner_args, run_dir, config.sims, cpus, reply_timeout_s=waits)
 
 
 def launch(learner_args: list[str], run_dir: Path, sims: SimulatorPlan,
-           cpus: Placement | None = None) -> None:
+           cpus: Placement | None = None, *, reply_timeout_s: float | None = None) -> None:
     """Run one learner (``python -m learner`` + args) and its simulators to the end, each
-    pinned to its share of ``cpus`` when given."""
+    pinned to its share of ``cpus`` when given; the simulators wait ``reply_timeout_s`` for
+    an answer (their own default when None)."""
     children: dict[str, subprocess.Popen] = {}
     try:
         endpoint_file = run_dir / ENDPOINT_FILE
@@ -70,8 +75,9 @@ def launch(learner_args: list[str], run_dir: Path, sims: SimulatorPlan,
         endpoint = _wait_for_endpoint(endpoint_file, children["learner"], stale)
 
         def start_sim(name: str) -> subprocess.Popen:
+            waits = [] if reply_timeout_s is None else ["--reply-timeout", str(reply_timeout_s)]
             return _start([sys.executable, "-m", "sim_server", "--endpoint", endpoint,
-                           "--envs", str(sims.envs), "--name", name], cpus and cpus.sims)
+                           "--envs", str(sims.envs), "--name", name, *waits], cpus and cpus.sims)
 
         for k in range(sims.processes):
             children[f"sim-{k}"] = start_sim(f"sim-{k}")

@@ -1,0 +1,56 @@
+"""Early stop: validate each checkpoint as it is written, and end the run at the target.
+
+A checkpoint is validated greedily on the validation seeds through `tether.evaluate.validate`,
+the code `tether select` uses: a separate evaluation (its own learner and simulator processes,
+its own seeds) while this learner waits, so the training run's own draws are untouched and a
+run stops at the same checkpoint every time its training is the same. Once a checkpoint reaches
+``training.stop_when.validation_success`` the director stops: the episodes in flight are
+dropped, the simulators are told Goodbye, and the run ends with that checkpoint's resume point
+as its last (docs/training.md, Stopping early).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from learner.config import ExperimentConfig
+from learner.director import Director
+from learner.records import EventWriter, read_records
+
+
+class EarlyStop:
+    """Validates the checkpoints of one training run and stops its director at the target."""
+
+    def __init__(self, config: ExperimentConfig, run_dir: Path, director: Director,
+                 events: EventWriter) -> None:
+        assert config.training.stop_when is not None
+        self.rule = config.training.stop_when
+        self.config = config
+        self.run_dir = run_dir
+        self.director = director
+        self.events = events
+
+    def checkpoint_written(self, model: Path, since: int) -> None:
+        """Validate checkpoint ``model``, written ``since`` episodes after the one before, if
+        its training episodes qualify it; stop the director if it reaches the target."""
+        from tether.evaluate import validate  # starts processes: only a run that stops early
+
+        recent = read_records(self.run_dir)[-since:]
+        training = sum(bool(r["success"]) for r in recent) / max(1, len(recent))
+        if training < self.rule.training_success:
+            return
+        began = time.monotonic()
+        rate = validate(model, self.config, self.rule.validation_episodes)["success_rate"]
+        episodes = self.director.finished
+        self.events.write("validated", episodes=episodes, model=model.name, success_rate=rate,
+                          validation_episodes=self.rule.validation_episodes,
+                          training_success=training, seconds=round(time.monotonic() - began, 1))
+        print(f"learner: {model.name} validated at {rate:.0%} on "
+              f"{self.rule.validation_episodes} episodes", flush=True)
+        if rate >= self.rule.validation_success:
+            self.director.stop()
+            self.events.write("stopped_early", episodes=episodes, model=model.name,
+                              success_rate=rate, target=self.rule.validation_success)
+            print(f"learner: stopping early, {model.name} reached the target "
+                  f"{self.rule.validation_success:.0%}", flush=True)
