@@ -8,7 +8,8 @@ BIN    := $(VENV)/bin
 # instead (about 750 MB). Empty, the default, installs the pinned wheel from pip's own index.
 TORCH_PIN := torch==2.13.0
 TORCH_INDEX ?=
-CONFIG ?= configs/default.yaml
+# `make run`: train DQN until a checkpoint validates at 90 %, test it, plot, make a video.
+CONFIG ?= configs/dqn-fast.yaml
 
 .PHONY: run test bench lint clean
 
@@ -20,7 +21,7 @@ $(BIN)/tether: pyproject.toml
 	touch $(BIN)/tether
 
 run: $(BIN)/tether
-	$(BIN)/tether run --config $(CONFIG)
+	$(BIN)/python -m tether.first_run --config $(CONFIG)
 
 test: $(BIN)/tether
 	$(BIN)/python -m pytest

@@ -3,10 +3,16 @@ target, over real processes; a bad stop_when is refused in one line before any p
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
 from learner.checkpoint import load_checkpoint
-from learner.records import read_events, read_records
+from learner.config import load_config
+from learner.director import Director
+from learner.early_stop import EarlyStop
+from learner.records import EventWriter, read_events, read_records
+from tests.compare import assert_identical
 from tests.conftest import tether
 
 FAST = ["--config", "configs/dqn.yaml", "--set", "world.max_ticks=60",
@@ -35,12 +41,65 @@ def test_a_reachable_target_stops_at_the_first_checkpoint(tmp_path):
     assert (run_dir / "best.pt").is_file()
 
 
-def test_an_unreachable_gate_validates_nothing_and_trains_every_episode(tmp_path):
+def test_validating_leaves_the_training_bit_for_bit_as_without(tmp_path):
+    """One simulator (lockstep): the same records and weights with and without validations."""
+    tether("run", *FAST, "--run-dir", str(tmp_path / "plain"))
+    tether("run", *FAST, "--run-dir", str(tmp_path / "validated"),
+           "--set", "training.stop_when={validation_success: 1.0, validation_episodes: 1}")
+    validated = [e["episodes"] for e in read_events(tmp_path / "validated")
+                 if e["event"] == "validated"]
+    assert validated == [2, 4, 6]
+
+    def records(name):
+        return [{k: v for k, v in r.items() if k != "wall_s"} for r in read_records(tmp_path / name)]
+
+    assert records("validated") == records("plain")
+    for model in ("episode-00002.pt", "episode-00006.pt"):
+        assert_identical(*(load_checkpoint(tmp_path / name / "checkpoints" / model)["algorithm"]
+                           for name in ("plain", "validated")))
+
+
+def _early_stop(tmp_path, successes: list[bool], monkeypatch, rate: float, **rule):
+    """An EarlyStop over a run directory holding these training records, whose validation
+    (faked: no processes) answers ``rate``."""
+    import tether.evaluate
+
     run_dir = tmp_path / "run"
-    tether("run", *FAST, "--run-dir", str(run_dir), "--set",
-           "training.stop_when={validation_success: 0.9, training_success: 1.0}")
-    assert len(read_records(run_dir)) == 6
-    assert not [e for e in read_events(run_dir) if e["event"] in ("validated", "stopped_early")]
+    run_dir.mkdir()
+    (run_dir / "episodes.jsonl").write_text(
+        "".join(json.dumps({"success": s}) + "\n" for s in successes))
+    config = load_config("configs/dqn.yaml", {"training.stop_when": rule})
+    director = Director(config.episodes, config.seed)
+    for _ in successes:
+        director.episode_finished(director.next_episode(0)[0])
+    calls = []
+    monkeypatch.setattr(tether.evaluate, "validate",
+                        lambda *args: calls.append(args) or {"success_rate": rate})
+    events = EventWriter(run_dir)
+    return EarlyStop(config, run_dir, director, events), director, calls, events
+
+
+def test_only_checkpoints_after_enough_training_successes_are_validated(tmp_path, monkeypatch):
+    stop, director, calls, events = _early_stop(
+        tmp_path, [True] * 4 + [False, True, False, False], monkeypatch, rate=1.0,
+        validation_success=0.9, training_success=0.5)
+    stop.checkpoint_written(tmp_path / "run" / "episode-00008.pt", since=4)  # 1 of the last 4
+    assert not calls and not director.stopped
+    stop.checkpoint_written(tmp_path / "run" / "episode-00008.pt", since=8)  # 5 of 8
+    assert len(calls) == 1 and director.stopped and director.next_episode(0) is None
+    events.close()
+    assert [e["event"] for e in read_events(tmp_path / "run")] == ["validated", "stopped_early"]
+
+
+def test_a_checkpoint_below_the_target_trains_on(tmp_path, monkeypatch):
+    stop, director, calls, events = _early_stop(tmp_path, [True] * 4, monkeypatch, rate=0.85,
+                                                validation_success=0.9, validation_episodes=7)
+    stop.checkpoint_written(tmp_path / "run" / "episode-00004.pt", since=4)
+    assert calls[0][2] == 7 and not director.stopped and not director.complete
+    events.close()
+    [validated] = read_events(tmp_path / "run")
+    assert (validated["event"], validated["success_rate"], validated["episodes"]) == (
+        "validated", 0.85, 4)
 
 
 @pytest.mark.parametrize(("value", "words"), [

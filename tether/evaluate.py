@@ -118,16 +118,23 @@ def checkpoint_overrides(checkpoint: Path, world: WorldSettings, episodes: dict[
 
 def validate(checkpoint: Path, trained: ExperimentConfig, episodes: int) -> dict[str, Any]:
     """Greedy summary of ``checkpoint`` on ``episodes`` validation seeds of the episodes it was
-    trained on (at the end of a gate curriculum, the final opening)."""
+    trained on."""
+    return evaluate_checkpoint(checkpoint, trained.world, trained_episodes(trained), episodes,
+                               "validation")
+
+
+def trained_episodes(trained: ExperimentConfig) -> dict[str, Any]:
+    """The `episodes.*` keys of the episodes a run trained on (at the end of a gate curriculum,
+    the final opening), to validate or test its models on."""
     plan = trained.episodes
-    return evaluate_checkpoint(checkpoint, trained.world, {
+    return {
         "robots": plan.robots,
         "scenario": plan.scenario,
         "obstacles": plan.obstacles,
         "gate_opening_m": plan.gate_curriculum.end_m if plan.gate_curriculum.enabled
         else plan.gate_opening_m,
         "failure_max_fraction": plan.failure_max_fraction,
-    }, episodes, "validation")
+    }
 
 
 def select_best(run_dir: Path, episodes: int, every: int = 1,

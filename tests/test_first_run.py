@@ -1,0 +1,47 @@
+"""`make run` (python -m tether.first_run): train to an early stop, test that model, plot the
+curves and render a video, over real processes, with a config cut to a few short episodes."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import yaml
+
+from tests.conftest import ROOT
+
+TINY = {"name": "tiny", "seed": 0, "policy": "dqn", "message_log": False, "progress_bar": False,
+        "world": {"max_ticks": 60},
+        "episodes": {"count": 6, "robots": 2, "scenario": "open"},
+        "sims": {"processes": 1, "envs": 2},
+        "training": {"checkpoint_every_episodes": 2, "tensorboard": False,
+                     "stop_when": {"validation_success": 0.0, "validation_episodes": 2}}}
+
+
+def first_run(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "tether.first_run", *args], cwd=ROOT,
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_first_run_trains_to_the_stop_then_tests_plots_and_renders(tmp_path):
+    config = tmp_path / "tiny.yaml"
+    config.write_text(yaml.safe_dump(TINY))
+    run_dir = tmp_path / "run"
+    result = first_run("--config", str(config), "--run-dir", str(run_dir), "--test-episodes", "3")
+    assert result.returncode == 0, result.stderr
+    tested = json.loads((run_dir / "test" / "summary.json").read_text())
+    assert tested["episodes"] == 3
+    assert "Trained checkpoints/episode-00002.pt in " in result.stdout
+    assert f"success rate {tested['success_rate']:.1%}" in result.stdout
+    assert (run_dir / "curves.png").read_bytes()[:4] == b"\x89PNG"
+    assert (run_dir / "episode-0.gif").read_bytes()[:3] == b"GIF"
+    assert str(run_dir / "episode-0.gif") in result.stdout
+
+
+def test_a_config_that_trains_nothing_is_refused_in_one_line(tmp_path):
+    result = first_run("--config", "configs/baseline.yaml", "--run-dir", str(tmp_path / "r"))
+    assert result.returncode == 2 and not (tmp_path / "r").exists()
+    assert result.stderr.strip().splitlines() == [
+        "python -m tether.first_run: configs/baseline.yaml: policy baseline learns nothing; "
+        "give a config that trains (dqn | ddqn | ddpg | td3)"]
