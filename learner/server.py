@@ -27,7 +27,7 @@ from learner.records import EpisodeRecord, EventWriter
 from learner.step_checks import EnvTrack, ImplausibleStep, check_step
 from protocol.codec import TRANSPORT_LIMIT_BYTES, ProtocolError, decode, encode
 from protocol.log import MessageLogWriter
-from protocol.messages import Act, EnvStatus, Error, Goodbye, Hello, Step, Welcome
+from protocol.messages import PROTOCOL_VERSIONS, Act, EnvStatus, Error, Goodbye, Hello, Step, Welcome
 from protocol.security import secure_server
 from protocol.world import EpisodeSpec, WorldSettings
 
@@ -55,6 +55,8 @@ class SimSession:
     name: str
     n_envs: int
     pid: int
+    version: int = 1
+    """The protocol version agreed in the Hello: how its Acts are written."""
     next_seq: int = 0
     last_seen: float = 0.0
     episodes: list[Episode | None] = field(default_factory=list)
@@ -197,13 +199,13 @@ class LearnerServer:
         for (identity, session, _), request, actions in zip(
                 waiting, requests, self.controller.actions(requests), strict=True):
             reply = self._conclude_step(identity, session, request, actions)
-            self._send(identity, reply)
+            self._send(identity, reply, session.version)
             acted = acted or isinstance(reply, Act)
         if acted:
             self.controller.after_reply()
 
-    def _send(self, identity: bytes, message) -> None:
-        payload = encode(message)
+    def _send(self, identity: bytes, message, version: int = 1) -> None:
+        payload = encode(message, version)
         try:
             self.socket.send_multipart([identity, payload])
         except zmq.ZMQError:  # the peer is gone (ROUTER_MANDATORY); its session times out
@@ -220,6 +222,7 @@ class LearnerServer:
         now = time.monotonic()
         session = self.sessions.get(identity)
         if isinstance(message, Hello):
+            version = _agreed_version(message)
             if session is not None:
                 self._abort_session(identity, "said Hello again")
             self._take_over_name(message, now)
@@ -229,11 +232,12 @@ class LearnerServer:
                 name=message.sim_name,
                 n_envs=message.n_envs,
                 pid=message.pid,
+                version=version,
                 last_seen=now,
                 episodes=[None] * message.n_envs,
                 track=EnvTrack.of(message.n_envs),
             )
-            return Welcome(run_id=self.run_id, world=self.world)
+            return Welcome(run_id=self.run_id, world=self.world, version=version)
         if session is None:
             raise ProtocolError("unknown_peer", f"{type(message).__name__} before Hello")
         session.last_seen = now
@@ -394,6 +398,16 @@ class LearnerServer:
         deadline = time.monotonic() - self.idle_timeout_s
         for identity in [i for i, s in self.sessions.items() if s.last_seen < deadline]:
             self._abort_session(identity, f"silent for {self.idle_timeout_s:.0f} s, dropped")
+
+
+def _agreed_version(hello: Hello) -> int:
+    """The highest protocol version both sides speak (a version-1 simulator announces none:
+    it is served version 1)."""
+    common = set(hello.versions) & set(PROTOCOL_VERSIONS)
+    if not common:
+        raise ProtocolError("version", f"hello.versions: {list(hello.versions)} has none of the "
+                            f"versions this learner speaks ({', '.join(map(str, PROTOCOL_VERSIONS))})")
+    return max(common)
 
 
 def _bind_first(socket: zmq.Socket, endpoints: tuple[str, ...]) -> str:

@@ -1,27 +1,41 @@
 """Messages to bytes and back: the msgpack envelope and the checks that make decoding safe.
 
-Every frame is one msgpack map ``{"v": PROTOCOL_VERSION, "type": "step", ...fields}`` whose
+Every frame is one msgpack map ``{"v": 1, "type": "step", ...fields}`` whose
 arrays are raw little-endian buffers (``protocol.arrays``) and whose settings are plain maps
 (``protocol.schema``). ``decode`` reads untrusted bytes: it bounds every allocation, checks every
 key, type, dtype, shape and value, and refuses with exactly one exception type,
 ``ProtocolError``, whose ``to_message()`` is the ``Error`` to answer with. ``encode`` runs the
 same checks, so what one side sends the other side accepts. See docs/protocol.md.
+
+That is version 1. ``encode(msg, version=2)`` sends a Step or an Act in version 2's lean
+layout (``protocol.binary``) and every other message as in version 1; ``decode`` reads both,
+telling them apart by the first byte (a version-1 frame is a msgpack map, which never starts
+below 0x80; a version-2 frame starts with its version number).
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Iterator, Mapping
 from itertools import compress
-from typing import Any, TypeVar
+from typing import Any
 
 import msgpack
 
+from protocol import binary
 from protocol.arrays import ArrayError, ArrayField, describe
+from protocol.errors import (
+    MAX_ENVS,
+    MAX_MESSAGE_BYTES,
+    MAX_SEQ,
+    MAX_STR_LEN,
+    TRANSPORT_LIMIT_BYTES,
+    ProtocolError,
+)
 from protocol.messages import (
     ERROR_CODES,
     OBS_SIZE,
-    PROTOCOL_VERSION,
+    PROTOCOL_VERSIONS,
     Act,
     EnvStatus,
     Error,
@@ -30,23 +44,24 @@ from protocol.messages import (
     Message,
     Step,
     Welcome,
+    filler,
 )
 from protocol.schema import SchemaError, from_dict, to_dict
 from protocol.world import MAX_ROBOTS_PER_ENV, EpisodeSpec, WorldSettings
 
-MAX_MESSAGE_BYTES = 64 * 2**20
-"""Largest frame ``decode`` accepts unless told otherwise; checked before unpacking."""
-TRANSPORT_LIMIT_BYTES = 2 * MAX_MESSAGE_BYTES
-"""libzmq's cap on an incoming frame (ZMQ_MAXMSGSIZE on both sockets): a frame a little over
-MAX_MESSAGE_BYTES is still answered with ``too_large``; past this the connection is dropped
-before the frame is buffered, so no peer can make a process allocate without bound."""
-MAX_STR_LEN = 4096
-"""Longest string field, in characters."""
-MAX_ENVS = 65536
-"""Most environments in one simulator process (``EpisodeSpec.env`` < 65536)."""
-MAX_SEQ = 2**63 - 1
+__all__ = ["MAX_ENVS", "MAX_MESSAGE_BYTES", "MAX_SEQ", "MAX_STR_LEN", "TRANSPORT_LIMIT_BYTES",
+           "ProtocolError", "decode", "encode", "frame_version"]
+
+MAP_VERSION = 1
+"""The ``v`` of every msgpack-map frame: version 1's messages, and in version 2 the messages
+without arrays (Hello, Welcome, Error, Goodbye), which travel as in version 1."""
 _MAX_MAP_LEN = 32
 """Widest map on the wire is a Step's envelope, 19 keys."""
+_MAX_VERSIONS = 16
+"""Most versions one Hello may announce."""
+_OPTIONAL = {"hello": {"versions": [1]}, "welcome": {"version": 1}}
+"""Keys added after version 1, each with the value it takes when absent; a sender leaves a key
+out when it has that value, so that a version-1 peer never reads it."""
 
 _STATUS_BYTES = bytes(EnvStatus)
 _IDLE_MASK = bytes(1 if s == EnvStatus.IDLE else 0 for s in range(256))
@@ -87,31 +102,15 @@ _NON_NEGATIVE = ("tick", "robots", "obstacle_counts", "wall_counts")
 _ACTIONS = ArrayField("act.actions", "<f4", 2)
 
 
-class ProtocolError(Exception):
-    """A frame that ``decode`` (or a message that ``encode``) refuses.
-
-    ``code`` is one of ``ERROR_CODES``; ``detail`` names the offending field; ``seq`` is the
-    refused message's seq when it had a valid one, else -1.
-    """
-
-    def __init__(self, code: str, detail: str, seq: int = -1) -> None:
-        if code not in ERROR_CODES:
-            raise ValueError(f"unknown error code {code!r}")
-        super().__init__(code, detail, seq)
-        self.code = code
-        self.detail = detail
-        self.seq = seq
-
-    def __str__(self) -> str:
-        return f"{self.code}: {self.detail}"
-
-    def to_message(self) -> Error:
-        """The ``Error`` that answers the refused message (detail cut to the string limit)."""
-        return Error(code=self.code, detail=self.detail[:MAX_STR_LEN], seq=self.seq)
-
-
-def encode(msg: Message) -> bytes:
-    """The frame for ``msg``; ``ProtocolError`` if ``decode`` would refuse it."""
+def encode(msg: Message, version: int = 1) -> bytes:
+    """The frame for ``msg`` in protocol ``version``; ``ProtocolError`` if ``decode`` would
+    refuse it."""
+    if version != 1:
+        lean = binary.ENCODERS.get(type(msg)) if version in PROTOCOL_VERSIONS else None
+        if lean is not None:
+            return lean(msg)
+        if version not in PROTOCOL_VERSIONS:
+            raise ValueError(f"protocol version {version!r} is not one of {PROTOCOL_VERSIONS}")
     encoder = _ENCODERS.get(type(msg))
     if encoder is None:
         raise TypeError(f"not a protocol message: {type(msg).__name__}")
@@ -125,7 +124,12 @@ def encode(msg: Message) -> bytes:
 
 
 def decode(data: bytes, max_bytes: int = MAX_MESSAGE_BYTES) -> Message:
-    """The message in frame ``data``; ``ProtocolError`` for anything that breaks the protocol."""
+    """The message in frame ``data``, of either version; ``ProtocolError`` for anything that
+    breaks the protocol."""
+    if len(data) > max_bytes:
+        raise ProtocolError("too_large", f"message: {len(data)} bytes, limit {max_bytes}")
+    if data and data[0] < 0x80:
+        return binary.decode(data)
     body = _unpack(data, max_bytes)
     kind = _envelope(body)
     try:
@@ -139,10 +143,13 @@ def decode(data: bytes, max_bytes: int = MAX_MESSAGE_BYTES) -> Message:
 # --- the envelope --------------------------------------------------------------------------
 
 
+def frame_version(data: bytes) -> int:
+    """The protocol version a frame is written in (that of a msgpack map is 1)."""
+    return binary.version_of(data) if data and data[0] < 0x80 else MAP_VERSION
+
+
 def _unpack(data: bytes, max_bytes: int) -> Any:
     """msgpack with every length bounded, so a hostile frame cannot allocate without limit."""
-    if len(data) > max_bytes:
-        raise ProtocolError("too_large", f"message: {len(data)} bytes, limit {max_bytes}")
     try:
         return msgpack.unpackb(
             data,
@@ -197,8 +204,9 @@ def _envelope(body: Any) -> str:
     version, kind = body["v"], body["type"]
     if type(version) is not int:
         raise ProtocolError("malformed", f"v: expected an integer, got {describe(version)}")
-    if version != PROTOCOL_VERSION:
-        raise ProtocolError("version", f"v: protocol {version}, this side speaks {PROTOCOL_VERSION}")
+    if version != MAP_VERSION:
+        raise ProtocolError("version", f"v: protocol {version} in a msgpack map, which is version "
+                            f"{MAP_VERSION}'s format (this side speaks {_spoken()})")
     if type(kind) is not str or kind not in _DECODERS:
         raise ProtocolError("malformed", f"type: unknown message type {describe(kind)}")
     return kind
@@ -211,10 +219,17 @@ def _echo_seq(kind: str, body: dict) -> int:
     return seq if valid else -1
 
 
+def _spoken() -> str:
+    return ", ".join(map(str, PROTOCOL_VERSIONS))
+
+
 def _check_keys(body: dict, keys: frozenset[str], kind: str) -> None:
     if body.keys() == keys:
         return
-    missing = sorted(keys - body.keys())
+    optional = _OPTIONAL.get(kind, {}).keys()
+    if keys - optional <= body.keys() <= keys:
+        return
+    missing = sorted(keys - optional - body.keys())
     if missing:
         raise ProtocolError("bad_field", f"{kind}.{missing[0]}: required key is missing")
     extra = sorted(map(str, body.keys() - keys))
@@ -314,7 +329,7 @@ def _refuse_negative(arrays: Mapping[str, Any]) -> None:
 
 
 def _encode_step(msg: Step) -> dict[str, Any]:
-    body = {"v": PROTOCOL_VERSION, "type": "step", "seq": _int(msg.seq, "step.seq", 0, MAX_SEQ)}
+    body = {"v": MAP_VERSION, "type": "step", "seq": _int(msg.seq, "step.seq", 0, MAX_SEQ)}
     arrays = vars(msg)
     for name, field, rows in _step_fields(body, arrays):
         body[name] = field.pack(arrays[name], rows)
@@ -336,7 +351,7 @@ def _encode_act(msg: Act) -> dict[str, Any]:
     resets = [to_dict(spec) for spec in msg.resets]
     _decode_resets(resets)
     return {
-        "v": PROTOCOL_VERSION,
+        "v": MAP_VERSION,
         "type": "act",
         "seq": _int(msg.seq, "act.seq", 0, MAX_SEQ),
         "actions": _ACTIONS.pack(msg.actions),
@@ -369,7 +384,10 @@ def _decode_resets(resets: Any) -> tuple[EpisodeSpec, ...]:
 def _plain_body(msg: Hello | Welcome | Error | Goodbye) -> dict[str, Any]:
     """The wire map of a message without arrays; it is checked by decoding it."""
     kind = _KIND[type(msg)]
-    body = {"v": PROTOCOL_VERSION, "type": kind, **to_dict(msg)}
+    body = {"v": MAP_VERSION, "type": kind, **to_dict(msg)}
+    for key, absent in _OPTIONAL.get(kind, {}).items():
+        if body[key] == absent:
+            del body[key]
     _DECODERS[kind](body)
     return body
 
@@ -380,7 +398,15 @@ def _decode_hello(body: dict) -> Hello:
         sim_name=_str(body["sim_name"], "hello.sim_name"),
         n_envs=_int(body["n_envs"], "hello.n_envs", 1, MAX_ENVS),
         pid=_int(body["pid"], "hello.pid", 0, 2**32 - 1),
+        versions=_versions(body.get("versions", [1])),
     )
+
+
+def _versions(value: Any) -> tuple[int, ...]:
+    if type(value) is not list or not 1 <= len(value) <= _MAX_VERSIONS:
+        raise ProtocolError("bad_field", f"hello.versions: expected a list of 1 to {_MAX_VERSIONS} "
+                            f"versions, got {describe(value)}")
+    return tuple(_int(v, f"hello.versions[{i}]", 1, 65535) for i, v in enumerate(value))
 
 
 def _decode_welcome(body: dict) -> Welcome:
@@ -388,6 +414,7 @@ def _decode_welcome(body: dict) -> Welcome:
     return Welcome(
         run_id=_str(body["run_id"], "welcome.run_id"),
         world=from_dict(WorldSettings, body["world"], "welcome.world"),
+        version=_int(body.get("version", 1), "welcome.version", 1, 65535),
     )
 
 
@@ -417,30 +444,10 @@ _KIND = {
     Goodbye: "goodbye",
 }
 _KEYS = {cls: _keys(cls) for cls in _KIND}
-T = TypeVar("T")
 
 
-def _filler(cls: type[T]) -> Callable[[dict[str, Any]], T]:
-    """A constructor for frozen dataclass ``cls`` from a dict holding every field.
-
-    A frozen dataclass's ``__init__`` sets each field through ``object.__setattr__``: 5.8 us for a
-    Step's 17 fields, against 0.7 us to fill the instance's ``__dict__`` at once. This skips
-    nothing as long as ``cls`` has no ``__post_init__`` and keeps its fields in ``__dict__``,
-    which is checked here, once.
-    """
-    if hasattr(cls, "__post_init__") or hasattr(cls, "__slots__"):
-        raise TypeError(f"{cls.__name__}: __init__ does more than set fields")
-
-    def fill(values: dict[str, Any]) -> T:
-        obj = object.__new__(cls)
-        obj.__dict__.update(values)
-        return obj
-
-    return fill
-
-
-_STEP = _filler(Step)
-_ACT = _filler(Act)
+_STEP = filler(Step)
+_ACT = filler(Act)
 _ENCODERS = {
     Hello: _plain_body,
     Welcome: _plain_body,

@@ -3,7 +3,8 @@
 One simulator process (DEALER) talks to one learner (ROUTER) in strict turns: every message the
 simulator sends is answered by exactly one message. The turns are
 
-    sim: Hello          -> learner: Welcome       (handshake: who I am / what world to build)
+    sim: Hello          -> learner: Welcome       (handshake: who I am / what world to build,
+                                                   which protocol version the session speaks)
     sim: Step(seq=0)    -> learner: Act           (all envs idle; Act.resets starts episodes)
     sim: Step(seq=k)    -> learner: Act | Goodbye (observations / wheel-speed changes + resets)
     sim: Goodbye        -> learner: Goodbye       (either side may end the run)
@@ -16,14 +17,21 @@ different robot counts share one message without padding. See docs/protocol.md f
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import IntEnum
+from typing import Any, TypeVar
 
 import numpy as np
 
 from protocol.world import EpisodeSpec, WorldSettings
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSIONS = (1, 2)
+"""The wire versions this code speaks. A session speaks the highest that both peers speak,
+agreed in the handshake (Hello.versions, Welcome.version); version 2 changes only how Steps and
+Acts travel (protocol.binary), so version 1 is every peer's common ground."""
+PROTOCOL_VERSION = PROTOCOL_VERSIONS[-1]
+"""The newest version this code speaks."""
 OBS_SIZE = 31
 """Values per robot observation (docs/task.md, Observation): goal, wheels, cylinder, 24 proximity readings."""
 
@@ -48,6 +56,8 @@ class Hello:
     sim_name: str
     n_envs: int
     pid: int
+    versions: tuple[int, ...] = (1,)
+    """The protocol versions the simulator speaks; a version-1 simulator's Hello says none."""
 
 
 @dataclass(frozen=True)
@@ -56,6 +66,9 @@ class Welcome:
 
     run_id: str
     world: WorldSettings
+    version: int = 1
+    """The protocol version of the session: the highest of the Hello's versions the learner
+    speaks; 1 is not written (a version-1 simulator reads no such key)."""
 
 
 @dataclass(frozen=True)
@@ -123,3 +136,24 @@ ERROR_CODES = (
 )
 
 Message = Hello | Welcome | Step | Act | Error | Goodbye
+
+T = TypeVar("T")
+
+
+def filler(cls: type[T]) -> Callable[[dict[str, Any]], T]:
+    """A constructor for frozen dataclass ``cls`` from a dict holding every field.
+
+    A frozen dataclass's ``__init__`` sets each field through ``object.__setattr__``: 5.8 us for a
+    Step's 17 fields, against 0.7 us to fill the instance's ``__dict__`` at once. This skips
+    nothing as long as ``cls`` has no ``__post_init__`` and keeps its fields in ``__dict__``,
+    which is checked here, once.
+    """
+    if hasattr(cls, "__post_init__") or hasattr(cls, "__slots__"):
+        raise TypeError(f"{cls.__name__}: __init__ does more than set fields")
+
+    def fill(values: dict[str, Any]) -> T:
+        obj = object.__new__(cls)
+        obj.__dict__.update(values)
+        return obj
+
+    return fill

@@ -29,7 +29,7 @@ from zmq.utils.monitor import recv_monitor_message
 
 from protocol.codec import MAX_STR_LEN, TRANSPORT_LIMIT_BYTES, ProtocolError, decode, encode
 from protocol.log import MessageLogWriter
-from protocol.messages import PROTOCOL_VERSION, Act, Error, Goodbye, Hello, Welcome
+from protocol.messages import PROTOCOL_VERSIONS, Act, Error, Goodbye, Hello, Welcome
 from protocol.security import CertificateError, secure_client
 from sim_server.vec_env import BadAct, VecEnv
 
@@ -77,6 +77,8 @@ class SimOptions:
     """CURVE: the learner's public certificate; with ``certificate``, encrypts the link."""
     certificate: str | None = None
     """CURVE: this simulator's secret certificate, listed by the learner."""
+    protocol_versions: tuple[int, ...] = PROTOCOL_VERSIONS
+    """The protocol versions offered in the Hello; (1,) makes a version-1 simulator."""
 
 
 @dataclass(frozen=True)
@@ -117,6 +119,8 @@ class SimClient:
         self._context = zmq.Context.instance()
         self._poller = zmq.Poller()
         self._refusal: str | None = None
+        self.version = 1
+        """The protocol version of the session, once a Welcome has said it."""
         self.socket, self._monitor = self._open_socket()
         self.log = None
         if options.message_log:
@@ -163,8 +167,18 @@ class SimClient:
         wait_s = self.options.reply_timeout_s
         if rejoining is not None:
             wait_s = max(0.0, min(wait_s, rejoining.remaining_s()))
-        self._send(Hello(sim_name=self.options.name, n_envs=self.options.envs, pid=os.getpid()))
-        return self._answer(Welcome, wait_s)
+        offered = self.options.protocol_versions
+        self._send(Hello(sim_name=self.options.name, n_envs=self.options.envs, pid=os.getpid(),
+                         versions=offered))
+        while True:
+            welcome = self._answer(Welcome, wait_s)
+            if isinstance(welcome, Goodbye):
+                return welcome
+            if welcome.version in offered:
+                self.version = welcome.version
+                return welcome
+            self._refuse("version", f"welcome.version: {welcome.version} is not one of the versions "
+                         f"offered ({', '.join(map(str, offered))})", -1)
 
     def _note_rejoined(self) -> None:
         self.stats["rejoins"] += 1
@@ -230,7 +244,7 @@ class SimClient:
     # --- the socket ---------------------------------------------------------------------------
 
     def _send(self, message) -> None:
-        payload = encode(message)
+        payload = encode(message, self.version)
         self.socket.send(payload)
         self._log("out", payload)
         self._refusal = None
@@ -347,5 +361,5 @@ def run_simulator(options: SimOptions) -> int:
         print(f"sim {options.name}: {said} after we refused its message "
               f"({farewell.after_refusal}){client.summary()}", file=sys.stderr, flush=True)
         return 2
-    print(f"sim {options.name}: {said}; protocol v{PROTOCOL_VERSION}{client.summary()}", flush=True)
+    print(f"sim {options.name}: {said}; protocol v{client.version}{client.summary()}", flush=True)
     return 0

@@ -17,7 +17,6 @@ from hypothesis import strategies as st
 
 from protocol import EpisodeSpec, ProtocolError, WorldSettings, decode, encode
 from protocol.arrays import ArrayError, ArrayField, pack_array, unpack_array
-from protocol.codec import _filler
 from protocol.messages import (
     OBS_SIZE,
     Act,
@@ -28,6 +27,7 @@ from protocol.messages import (
     Message,
     Step,
     Welcome,
+    filler,
 )
 from protocol.schema import SchemaError, from_dict, to_dict
 
@@ -355,6 +355,9 @@ def wire_map(a: np.ndarray) -> dict:
     return {"dtype": a.dtype.str, "shape": list(a.shape), "data": a.tobytes()}
 
 
+ABSENT = {"versions": (1,), "version": 1}
+
+
 def reference_frame(msg: Message) -> bytes:
     """The frame as docs/protocol.md lays it out, packed by plain msgpack: what logs hold."""
     kind = type(msg).__name__.lower()
@@ -365,8 +368,8 @@ def reference_frame(msg: Message) -> bytes:
     elif isinstance(msg, Act):
         body.update(seq=msg.seq, actions=wire_map(msg.actions),
                     resets=[dataclasses.asdict(spec) for spec in msg.resets])
-    else:
-        body.update(dataclasses.asdict(msg))
+    else:  # the handshake's version keys are left out at their version-1 values
+        body.update((k, v) for k, v in dataclasses.asdict(msg).items() if ABSENT.get(k, ()) != v)
     return msgpack.packb(body)
 
 
@@ -519,6 +522,6 @@ def test_schema_converts_tuples_unions_and_maps_and_refuses_unknown_hints_when_u
 
 def test_messages_are_built_without_init_only_where_init_only_sets_fields() -> None:
     with pytest.raises(TypeError, match="does more than set fields"):
-        _filler(EpisodeSpec)
+        filler(EpisodeSpec)
     step = decode(encode(STEP))
     assert vars(step).keys() == {f.name for f in dataclasses.fields(Step)}

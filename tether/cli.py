@@ -16,6 +16,7 @@ from learner.atomic import StorageError, write_text_atomically
 from learner.config import ConfigError, ExperimentConfig, load_config, resumed_config
 from learner.run_dir import CONFIG_FILE, MESSAGE_LOG_FILE
 from protocol.log import MessageLogError
+from protocol.messages import PROTOCOL_VERSIONS
 from protocol.world import MAX_ATTACHED_ROBOTS
 from tether.launch import LaunchError
 
@@ -87,6 +88,9 @@ def _parser() -> argparse.ArgumentParser:
                      help="seconds to keep trying to rejoin a lost learner (0: never)")
     sim.add_argument("--server-key", help="CURVE: the learner's public certificate (NAME.key)")
     sim.add_argument("--key", help="CURVE: this simulator's secret certificate (NAME.key_secret)")
+    sim.add_argument("--protocol", type=int, choices=PROTOCOL_VERSIONS, default=PROTOCOL_VERSIONS[-1],
+                     help="the newest protocol version to offer the learner (1: speak version 1 "
+                          "only, as a simulator from before version 2)")
     sim.set_defaults(func=_cmd_sim)
 
     keys = commands.add_parser("keys", help="make a CURVE key pair for a learner or simulator")
@@ -259,7 +263,8 @@ def _cmd_sim(args: argparse.Namespace) -> int:
     options = SimOptions(endpoint=args.endpoint, name=args.name or default_name(), envs=args.envs,
                          reply_timeout_s=args.reply_timeout, rejoin_s=args.rejoin,
                          message_log=args.message_log,
-                         server_certificate=args.server_key, certificate=args.key)
+                         server_certificate=args.server_key, certificate=args.key,
+                         protocol_versions=tuple(v for v in PROTOCOL_VERSIONS if v <= args.protocol))
     return run_simulator(options)
 
 

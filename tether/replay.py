@@ -3,7 +3,8 @@
 A simulator is a pure function of the messages it receives: the Welcome names the world, each
 Act names the episodes to start and the wheel-speed changes. So a log is verified by feeding
 the logged learner messages to a fresh simulator and comparing every Step it produces with the
-logged one, byte for byte.
+logged one, byte for byte, in the protocol version the logged Step was written in (a log
+of version 1 verifies as it always did; a learner's log may hold both versions).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from protocol.codec import ProtocolError, decode, encode
+from protocol.codec import ProtocolError, decode, encode, frame_version
 from protocol.log import MessageLogReader
 from protocol.messages import Act, EnvStatus, Hello, Step, Welcome
 from protocol.world import EpisodeSpec, WorldSettings
@@ -153,7 +154,7 @@ def verify(path: Path) -> VerifyReport:
             elif isinstance(message, Step) and from_sim:
                 report.steps_compared += 1
                 report.observations_compared += len(message.obs)
-                if produced is None or encode(produced) != raw:
+                if produced is None or encode(produced, frame_version(raw)) != raw:
                     report.mismatches.append(_mismatch(peer, message, produced))
                     break  # the rest of this simulator diverges from here on
     return report

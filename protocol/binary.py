@@ -1,0 +1,403 @@
+"""Protocol version 2: a Step or an Act as one fixed header and its arrays as raw blobs.
+
+Version 1 sends each array as a msgpack map of dtype, shape and bytes: a Step is 16 of them,
+and most of what it costs is msgpack and numpy doing that 16 times. Here a Step is a 28-byte
+little-endian header (its sizes and seq) followed by four sections, each the C-order bytes of
+its arrays one after another: float32s, int32s, status bytes, bools. Every shape follows from
+the header, so the frame's length is checked once; every value of a section is checked by one
+scan (floats finite, counts non-negative, statuses known, bools 0 or 1); the arrays are views
+of one numpy array per section. An Act is a 20-byte header, its actions and one fixed 40-byte
+record per reset. What version 1 checks is checked here, with the same codes; what has no
+counterpart (keys, dtype strings, msgpack types) cannot go wrong. Byte for byte in
+docs/protocol.md, "Version 2".
+"""
+
+from __future__ import annotations
+
+import functools
+import operator
+import struct
+from itertools import compress
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from protocol.arrays import DTYPES, ArrayError, describe, pack_array
+from protocol.errors import MAX_ENVS, MAX_SEQ, ProtocolError
+from protocol.messages import OBS_SIZE, Act, EnvStatus, Step, filler
+from protocol.world import MAX_ROBOTS_PER_ENV, EpisodeSpec
+
+VERSION = 2
+STEP_KIND, ACT_KIND = 0x53, 0x41  # "S", "A"
+STEP_HEADER = struct.Struct("<HHIQIII")
+"""version, kind, envs E, seq, robot rows R, obstacles K, walls W."""
+ACT_HEADER = struct.Struct("<HHIQI")
+"""version, kind, action rows, seq, resets."""
+RESET = struct.Struct("<QddIIII")
+"""seed, gate_opening_m, failure_max_fraction, env, robots, obstacles, scenario."""
+SCENARIOS = ("open", "cylinders", "gate")
+"""A reset's scenario by its number on the wire."""
+
+ENVS, ROWS, OBSTACLES, WALLS = range(4)
+_F4, _I4, _U1, _B1 = (DTYPES[code] for code in ("<f4", "<i4", "|u1", "|b1"))
+SECTIONS = (
+    (_F4, (("goal", 2, ENVS), ("cylinder", 3, ENVS), ("obs", OBS_SIZE, ROWS), ("reward", 0, ROWS),
+           ("robot_pose", 3, ROWS), ("obstacles", 3, OBSTACLES), ("walls", 5, WALLS))),
+    (_I4, (("robots", 0, ENVS), ("tick", 0, ENVS), ("obstacle_counts", 0, ENVS),
+           ("wall_counts", 0, ENVS))),
+    (_U1, (("status", 0, ENVS),)),
+    (_B1, (("terminated", 0, ENVS), ("truncated", 0, ENVS), ("success", 0, ENVS),
+           ("alive", 0, ROWS))),
+)
+"""A Step's arrays in frame order, by section: (field, values per row or 0 for 1-D, what
+counts its rows)."""
+FIELDS = tuple((dtype, name, width, rows) for dtype, fields in SECTIONS for name, width, rows in fields)
+_ARRAYS = operator.attrgetter(*(name for _, name, _, _ in FIELDS))
+_INT_FIELDS = ("robots", "tick", "obstacle_counts", "wall_counts")
+_NON_NEGATIVE = ("tick", "robots", "obstacle_counts", "wall_counts")
+"""The int32 fields in the order a negative value is named (version 1's order)."""
+_STATUS_BYTES = bytes(EnvStatus)
+_IDLE_MASK = bytes(1 if s == EnvStatus.IDLE else 0 for s in range(256))
+_NO_SIGN_BIT = bytes(range(0x80))
+_BOOL_BYTES = b"\x00\x01"
+_SCAN_MAX_BYTES = 4096
+"""Up to this many float bytes a scan of the high bytes beats a numpy call (as in arrays.py)."""
+
+
+class Layout(NamedTuple):
+    """Where a Step of sizes (E, R, K, W) keeps everything in its frame."""
+
+    size: int
+    """The frame's length, header included."""
+    sections: tuple[tuple[np.dtype, int, int], ...]
+    """Each section's dtype, item count and byte offset."""
+    views: tuple[tuple[str, int, int, int, tuple[int, int] | None], ...]
+    """Each array: field, section, first and end item in the section, 2-D shape or None."""
+    shapes: list[tuple[int, ...]]
+    """Each array's shape, in frame order."""
+    flat: tuple[tuple[str, int, slice], ...]
+    """The 1-D arrays: field, section, items; and the 2-D ones, reshaped (a reshape costs as
+    much as a slice, so the 1-D ones are built apart, in one comprehension):"""
+    shaped: tuple[tuple[str, int, slice, tuple[int, int]], ...]
+
+
+@functools.lru_cache(maxsize=256)
+def layout(sizes: tuple[int, int, int, int]) -> Layout:
+    """Worked out once per sizes: a run repeats a few."""
+    offset, sections, views, shapes = STEP_HEADER.size, [], [], []
+    for index, (dtype, fields) in enumerate(SECTIONS):
+        items = 0
+        for name, width, rows in fields:
+            n = sizes[rows]
+            shape = (n, width) if width else (n,)
+            views.append((name, index, items, items + n * (width or 1), shape if width else None))
+            shapes.append(shape)
+            items += n * (width or 1)
+        sections.append((dtype, items, offset))
+        offset += items * dtype.itemsize
+    flat = tuple((name, i, slice(a, b)) for name, i, a, b, shape in views if shape is None)
+    shaped = tuple((name, i, slice(a, b), shape) for name, i, a, b, shape in views if shape)
+    return Layout(offset, tuple(sections), tuple(views), shapes, flat, shaped)
+
+
+def version_of(data: bytes) -> int:
+    """The version a binary frame announces (its first two bytes, little-endian)."""
+    return int.from_bytes(data[:2], "little")
+
+
+# --- decoding --------------------------------------------------------------------------------
+
+
+def decode(data: bytes) -> Step | Act:
+    """The Step or Act in binary frame ``data`` (its first byte below 0x80)."""
+    if len(data) < 4:
+        raise ProtocolError("malformed", f"message: {len(data)} bytes, shorter than a header")
+    version, kind = struct.unpack_from("<HH", data)
+    if version != VERSION:
+        raise ProtocolError("version", f"version: protocol {version}, this side speaks 1, 2 "
+                            "(version 1 frames are msgpack maps)")
+    if kind == STEP_KIND:
+        return _decode_step(data)
+    if kind == ACT_KIND:
+        return _decode_act(data)
+    raise ProtocolError("malformed", f"kind: {kind:#06x} is not a binary message (S or A)")
+
+
+def _decode_step(data: bytes) -> Step:
+    if len(data) < STEP_HEADER.size:
+        raise ProtocolError("malformed", f"step: {len(data)} bytes, shorter than its header")
+    _, _, envs, seq, rows, obstacles, walls = STEP_HEADER.unpack_from(data)
+    _check_seq(seq, "step.seq")
+    where = layout((envs, rows, obstacles, walls))
+    if len(data) != where.size:
+        raise ProtocolError("malformed", f"step: {len(data)} bytes, its header's sizes (E {envs}, "
+                            f"R {rows}, K {obstacles}, W {walls}) make {where.size}")
+    (_, n_floats, floats_at), (_, n_ints, ints_at), (_, _, status_at), (_, _, flags_at) = where.sections
+    try:
+        sums = _check_envs(data[status_at:flags_at], data[ints_at:status_at], envs)
+        if sums != (rows, obstacles, walls):
+            _refuse_sizes(sums, (rows, obstacles, walls))
+        sections = [np.frombuffer(data, dtype, n, at) for dtype, n, at in where.sections]
+        _check_floats(data, floats_at, ints_at, sections[0], where)
+        _check_flags(data, flags_at, where)
+    except ProtocolError as err:
+        raise ProtocolError(err.code, err.detail, seq) from None
+    fields: dict[str, Any] = {name: sections[i][items] for name, i, items in where.flat}
+    for name, i, items, shape in where.shaped:
+        fields[name] = sections[i][items].reshape(shape)
+    fields["seq"] = seq
+    return _STEP(fields)
+
+
+def _decode_act(data: bytes) -> Act:
+    if len(data) < ACT_HEADER.size:
+        raise ProtocolError("malformed", f"act: {len(data)} bytes, shorter than its header")
+    _, _, rows, seq, n_resets = ACT_HEADER.unpack_from(data)
+    _check_seq(seq, "act.seq")
+    if n_resets > MAX_ENVS:
+        raise ProtocolError("too_large", f"act.resets: {n_resets} items, limit {MAX_ENVS}", seq)
+    actions_end = ACT_HEADER.size + 8 * rows
+    if len(data) != actions_end + RESET.size * n_resets:
+        raise ProtocolError("malformed", f"act: {len(data)} bytes, its header's {rows} rows and "
+                            f"{n_resets} resets make {actions_end + RESET.size * n_resets}")
+    actions = np.ndarray((rows, 2), _F4, data, ACT_HEADER.size)
+    try:
+        _check_floats(data, ACT_HEADER.size, actions_end, actions)
+        resets = _read_resets(data, actions_end, n_resets) if n_resets else ()
+    except ProtocolError as err:
+        raise ProtocolError(err.code, err.detail, seq) from None
+    return _ACT({"seq": seq, "actions": actions, "resets": resets})
+
+
+def _read_resets(data: bytes, at: int, n: int) -> tuple[EpisodeSpec, ...]:
+    specs, seen = [], set()
+    for i, (seed, opening, fraction, env, robots, obstacles, scenario) in enumerate(
+            RESET.iter_unpack(data[at:at + RESET.size * n])):
+        if scenario >= len(SCENARIOS):
+            choices = ", ".join(f"{k} ({name})" for k, name in enumerate(SCENARIOS))
+            raise ProtocolError("bad_field", f"act.resets[{i}].scenario: {scenario} is not one of "
+                                f"{choices}")
+        try:
+            spec = EpisodeSpec(env=env, seed=seed, robots=robots, scenario=SCENARIOS[scenario],
+                               obstacles=obstacles, gate_opening_m=opening,
+                               failure_max_fraction=fraction)
+        except ValueError as err:
+            raise ProtocolError("bad_field", f"act.resets[{i}]: {err}") from None
+        if env in seen:
+            raise ProtocolError("bad_field", f"act.resets[{i}].env: env {env} reset twice")
+        seen.add(env)
+        specs.append(spec)
+    return tuple(specs)
+
+
+# --- the checks both directions make ---------------------------------------------------------
+
+
+def _check_seq(seq: Any, name: str) -> None:
+    if type(seq) is not int:
+        raise ProtocolError("bad_field", f"{name}: expected an integer, got {describe(seq)}")
+    if not 0 <= seq <= MAX_SEQ:
+        raise ProtocolError("bad_field", f"{name}: {seq} is outside [0, {MAX_SEQ}]")
+
+
+def _check_envs(status: bytes, ints: bytes, envs: int) -> tuple[int, int, int]:
+    """Check the per-env values (statuses known, counts and ticks non-negative, at most 64
+    robots, none in an idle env); return the rows the counts announce: R, K and W.
+
+    Bytes methods and ``struct`` rather than numpy: a few dozen values cost less than one numpy
+    call. Layout counts are zero on every Step but a FIRST, which one count of zero bytes tells.
+    """
+    if status.translate(None, _STATUS_BYTES):
+        bad = next(i for i, s in enumerate(status) if s not in _STATUS_BYTES)
+        raise ProtocolError("bad_field", f"step.status[{bad}]: {status[bad]} is no EnvStatus")
+    if ints[3::4].translate(None, _NO_SIGN_BIT):
+        for name in _NON_NEGATIVE:
+            column = _column(ints, name, envs)
+            if min(column) < 0:
+                bad = column.index(min(column))
+                raise ProtocolError("bad_field", f"step.{name}[{bad}]: {column[bad]} is negative")
+    robots = _column(ints, "robots", envs)
+    if envs and max(robots) > MAX_ROBOTS_PER_ENV:
+        bad = robots.index(max(robots))
+        raise ProtocolError("bad_field", f"step.robots[{bad}]: {robots[bad]} is over {MAX_ROBOTS_PER_ENV}")
+    if any(compress(robots, status.translate(_IDLE_MASK))):
+        raise ProtocolError("bad_field", "step.robots: an IDLE env has robots")
+    if ints.count(0, 8 * envs) == 8 * envs:
+        return sum(robots), 0, 0
+    return sum(robots), sum(_column(ints, "obstacle_counts", envs)), sum(_column(ints, "wall_counts", envs))
+
+
+def _column(ints: bytes, name: str, envs: int) -> tuple[int, ...]:
+    """An int32 field's values out of the int section's bytes."""
+    return _int32s(envs).unpack_from(ints, 4 * envs * _INT_FIELDS.index(name))
+
+
+@functools.lru_cache(maxsize=64)
+def _int32s(n: int) -> struct.Struct:
+    return struct.Struct(f"<{n}i")
+
+
+def _refuse_sizes(sums: tuple[int, int, int], header: tuple[int, int, int]) -> None:
+    for (counts, what), got, want in zip(
+            (("robots", "robot rows R"), ("obstacle_counts", "obstacles K"), ("wall_counts", "walls W")),
+            sums, header, strict=True):
+        if got != want:
+            raise ProtocolError("bad_field", f"step.{counts}: sum to {got}, the header's {what} is {want}")
+
+
+def _check_floats(data: bytes, start: int, end: int, floats: np.ndarray,
+                  where: Layout | None = None) -> None:
+    """Every float32 of ``data[start:end]`` (``floats``: the same values) is finite. Only inf,
+    NaN and |x| >= 2**127 have 0x7f or 0xff as their high byte, so a scan of the high bytes
+    settles a small frame; numpy decides the rest. The refusal names the field: a Step's,
+    found in ``where``, or the Act's actions."""
+    if end - start <= _SCAN_MAX_BYTES:
+        high = data[start + 3:end:4]
+        if 0x7F not in high and 0xFF not in high:
+            return
+    if np.isfinite(floats).all():
+        return
+    flat = floats.reshape(-1)
+    index = int(np.flatnonzero(~np.isfinite(flat))[0])
+    name, at = "act.actions", index
+    for field, section, first, last, _ in where.views if where is not None else ():
+        if section == 0 and first <= index < last:
+            name, at = f"step.{field}", index - first
+            break
+    raise ProtocolError("bad_field", f"{name}: value {flat[index]} at flat index {at} is not finite")
+
+
+def _check_flags(data: bytes, flags_at: int, where: Layout) -> None:
+    if data[flags_at:].translate(None, _BOOL_BYTES):
+        for name, index, start, end, _ in where.views:
+            if index == 3 and data[flags_at + start:flags_at + end].translate(None, _BOOL_BYTES):
+                raise ProtocolError("bad_field", f"step.{name}: bool bytes must be 0 or 1")
+
+
+# --- encoding --------------------------------------------------------------------------------
+
+
+def encode_step(msg: Step) -> bytes:
+    """The version-2 frame of ``msg``; ``ProtocolError`` where ``decode`` would refuse it."""
+    _check_seq(msg.seq, "step.seq")
+    arrays = _ARRAYS(msg)
+    status = msg.status
+    if list(map(type, arrays)) == _NDARRAYS and list(map(_DTYPE_OF, arrays)) == _DTYPES and status.ndim == 1:
+        # The common case, each part checked for all 16 arrays at once: C loops, not Python.
+        envs = len(status)
+        shapes = list(map(_SHAPE_OF, arrays))
+        if [shapes[i] for i in _ENV_FIELDS] == _env_shapes(envs):
+            ints = b"".join(map(_TOBYTES, arrays[_INTS]))
+            sizes = (envs, *_check_envs(status.tobytes(), ints, envs))
+            where = layout(sizes)
+            if shapes == where.shapes:
+                return _checked(b"".join([STEP_HEADER.pack(VERSION, STEP_KIND, envs, msg.seq, *sizes[1:]),
+                                          *map(_TOBYTES, arrays)]), where)
+    return _encode_step_slowly(msg, arrays)
+
+
+def _encode_step_slowly(msg: Step, arrays: tuple[Any, ...]) -> bytes:
+    """A Step whose arrays are not all of their dtype and shape: other byte orders and layouts
+    are converted, the rest refused in version 1's words."""
+    status = msg.status
+    if type(status) is np.ndarray and status.ndim == 1:
+        envs = len(status)
+    else:  # refused, unless it is a sequence that numpy takes as 1-D
+        envs = len(_blob(status, _U1, "status", 0, None))
+    blobs = [_blob(a, dtype, name, width, envs) if rows == ENVS else b""
+             for a, (dtype, name, width, rows) in zip(arrays, FIELDS, strict=True)]
+    sizes = (envs, *_check_envs(blobs[_FIELD_INDEX["status"]], b"".join(blobs[_INTS]), envs))
+    for i, (a, (dtype, name, width, rows)) in enumerate(zip(arrays, FIELDS, strict=True)):
+        if rows != ENVS:
+            blobs[i] = _blob(a, dtype, name, width, sizes[rows])
+    header = STEP_HEADER.pack(VERSION, STEP_KIND, envs, msg.seq, *sizes[1:])
+    return _checked(b"".join([header, *blobs]), layout(sizes))
+
+
+def _checked(frame: bytes, where: Layout) -> bytes:
+    """``frame`` once its floats and bools pass decoding's checks."""
+    (_, n_floats, floats_at), (_, _, ints_at), _, (_, _, flags_at) = where.sections
+    _check_floats(frame, floats_at, ints_at, np.frombuffer(frame, _F4, n_floats, floats_at), where)
+    _check_flags(frame, flags_at, where)
+    return frame
+
+
+@functools.lru_cache(maxsize=64)
+def _env_shapes(envs: int) -> list[tuple[int, ...]]:
+    return [shape for shape, (_, _, _, rows) in zip(layout((envs, 0, 0, 0)).shapes, FIELDS, strict=True)
+            if rows == ENVS]
+
+
+def _blob(a: Any, dtype: np.dtype, name: str, width: int, rows: int | None) -> bytes:
+    """The little-endian C-order bytes of array field ``name``, checked for its dtype and
+    shape (``rows`` long, any length if None) as version 1 checks them, in its words."""
+    if type(a) is np.ndarray and a.dtype is dtype and a.shape == ((rows, width) if width else (rows,)):
+        return a.tobytes()
+    shape = (rows, width) if width else (rows,)
+    try:
+        return pack_array(a, f"step.{name}", dtype.str, shape)["data"]
+    except ArrayError as err:
+        raise ProtocolError("bad_field", str(err)) from None
+
+
+def encode_act(msg: Act) -> bytes:
+    """The version-2 frame of ``msg``; ``ProtocolError`` where ``decode`` would refuse it."""
+    _check_seq(msg.seq, "act.seq")
+    actions = msg.actions
+    if type(actions) is np.ndarray and actions.dtype is _F4 and actions.ndim == 2 and actions.shape[1] == 2:
+        data = actions.tobytes()
+    else:
+        try:
+            data = pack_array(actions, "act.actions", "<f4", (None, 2))["data"]
+        except ArrayError as err:
+            raise ProtocolError("bad_field", str(err)) from None
+    rows = len(data) // 8
+    if type(msg.resets) is not tuple:
+        raise ProtocolError("bad_field", f"act.resets: expected a tuple, got {describe(msg.resets)}")
+    records = [_record(spec, i) for i, spec in enumerate(msg.resets)]
+    if len(records) > MAX_ENVS:
+        raise ProtocolError("too_large", f"act.resets: {len(records)} items, limit {MAX_ENVS}")
+    frame = b"".join([ACT_HEADER.pack(VERSION, ACT_KIND, rows, msg.seq, len(records)), data, *records])
+    _check_floats(frame, ACT_HEADER.size, ACT_HEADER.size + len(data),
+                  np.frombuffer(data, _F4))
+    if records:
+        _read_resets(frame, ACT_HEADER.size + len(data), len(records))
+    return frame
+
+
+def _record(spec: Any, i: int) -> bytes:
+    """One reset's record; its values' types are checked here, their ranges by decoding it."""
+    if type(spec) is not EpisodeSpec:
+        raise ProtocolError("bad_field", f"act.resets[{i}]: expected an EpisodeSpec, got "
+                            f"{describe(spec)}")
+    for name in ("env", "seed", "robots", "obstacles"):
+        if type(getattr(spec, name)) is not int:
+            raise ProtocolError("bad_field", f"act.resets[{i}].{name}: expected an integer, got "
+                                f"{describe(getattr(spec, name))}")
+    for name in ("gate_opening_m", "failure_max_fraction"):
+        if type(getattr(spec, name)) not in (int, float):
+            raise ProtocolError("bad_field", f"act.resets[{i}].{name}: expected a number, got "
+                                f"{describe(getattr(spec, name))}")
+    if spec.scenario not in SCENARIOS:
+        raise ProtocolError("bad_field", f"act.resets[{i}].scenario: {spec.scenario!r} is not one "
+                            f"of {', '.join(map(repr, SCENARIOS))}")
+    try:
+        return RESET.pack(spec.seed, spec.gate_opening_m, spec.failure_max_fraction, spec.env,
+                          spec.robots, spec.obstacles, SCENARIOS.index(spec.scenario))
+    except struct.error:  # a value beyond its field's width: out of range
+        raise ProtocolError("bad_field", f"act.resets[{i}]: a value is outside its range "
+                            f"({spec})") from None
+
+
+_FIELD_INDEX = {name: i for i, (_, name, _, _) in enumerate(FIELDS)}
+_INTS = slice(_FIELD_INDEX["robots"], _FIELD_INDEX["status"])
+_ENV_FIELDS = [i for i, (_, _, _, rows) in enumerate(FIELDS) if rows == ENVS]
+_NDARRAYS = [np.ndarray] * len(FIELDS)
+_DTYPES = [dtype for dtype, _, _, _ in FIELDS]
+_DTYPE_OF = operator.attrgetter("dtype")
+_SHAPE_OF = operator.attrgetter("shape")
+_TOBYTES = np.ndarray.tobytes
+_STEP = filler(Step)
+_ACT = filler(Act)
+ENCODERS = {Step: encode_step, Act: encode_act}
+"""The messages version 2 writes its own way; the others travel as in version 1."""

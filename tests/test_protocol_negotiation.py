@@ -1,0 +1,115 @@
+"""The protocol version is agreed in the handshake: a simulator that speaks version 2 is served
+version 2, a version-1 simulator (one from before version 2, or an outside implementation) is
+still served version 1, both in one training run over real processes and sockets; and the
+logs of both versions, including one written before version 2 existed, pass `tether replay
+verify`."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import zmq
+
+from learner.records import read_records
+from protocol.codec import decode, encode, frame_version
+from protocol.log import MessageLogReader
+from protocol.messages import Act, Error, Goodbye, Hello, Step, Welcome
+from protocol.world import WorldSettings
+from tests.conftest import ROOT, tether
+from tests.fake_learner import FakeLearner
+
+TRAINING = ["policy=ddqn", "world.max_ticks=30", "episodes.robots=2", "episodes.count=4",
+            "sims.processes=2", "training.tensorboard=false", "training.device=cpu",
+            "progress_bar=false"]
+V1_LOG = ROOT / "tests" / "data" / "messages-v1.tlog"
+"""A learner's log of a 2-episode run written by tether before protocol version 2."""
+WAIT_MS = 30_000
+
+
+def _sim(endpoint: str, name: str, *options: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "sim_server", "--endpoint", endpoint, "--envs", "1",
+                             "--name", name, *options], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+
+
+def _refused_hello(endpoint: str) -> Error:
+    """The learner's answer to a Hello that offers no version it speaks."""
+    dealer = zmq.Context.instance().socket(zmq.DEALER)
+    dealer.setsockopt(zmq.LINGER, 0)
+    dealer.connect(endpoint)
+    try:
+        dealer.send(encode(Hello(sim_name="from-the-future", n_envs=1, pid=1, versions=(7, 9))))
+        assert dealer.poll(WAIT_MS), "the learner did not answer"
+        return decode(dealer.recv())
+    finally:
+        dealer.close(linger=0)
+
+
+def test_a_version_2_and_a_version_1_simulator_train_in_one_run(learner_process, tmp_path):
+    learner, endpoint, run_dir = learner_process(*TRAINING)
+    refusal = _refused_hello(endpoint)
+    assert isinstance(refusal, Error) and refusal.code == "version", refusal
+    sim_log = tmp_path / "sim-new.tlog"
+    sims = {"sim-new": _sim(endpoint, "sim-new", "--message-log", str(sim_log)),
+            "sim-old": _sim(endpoint, "sim-old", "--protocol", "1")}
+    outputs = {}
+    for name, sim in sims.items():
+        outputs[name], _ = sim.communicate(timeout=180)
+        assert sim.returncode == 0, f"{name}:\n{outputs[name]}"
+    assert "protocol v2" in outputs["sim-new"] and "protocol v1" in outputs["sim-old"]
+    assert learner.wait(timeout=60) == 0
+
+    records = read_records(run_dir)
+    assert len(records) == 4 and {r["sim"] for r in records} == {"sim-new", "sim-old"}
+    stats = json.loads((run_dir / "stats.json").read_text())
+    assert stats["errors.version"] == 1 and sum(k.startswith("errors.") for k in stats) == 1
+
+    # The new simulator offered both versions and was told 2; its Steps and Acts are version 2.
+    with MessageLogReader(sim_log) as log:
+        talk = [(record.direction, record.data) for record in log]
+    hello, welcome = decode(talk[0][1]), decode(talk[1][1])
+    assert hello.versions == (1, 2) and welcome.version == 2
+    assert {frame_version(data) for _, data in talk[2:-1]} == {2}
+    # In the learner's log the old simulator's frames are all version 1, byte for byte as before.
+    versions: dict[str, set[int]] = {}
+    names: dict[bytes, str] = {}
+    with MessageLogReader(run_dir / "messages.tlog") as log:
+        for record in log:
+            message = decode(record.data)
+            if isinstance(message, Hello):
+                names[record.peer] = message.sim_name
+            elif isinstance(message, Step | Act):
+                versions.setdefault(names[record.peer], set()).add(frame_version(record.data))
+    assert versions == {"sim-new": {2}, "sim-old": {1}}
+
+    report = json.loads(tether("replay", "verify", str(run_dir / "messages.tlog")).stdout)
+    assert report["ok"] and report["simulators"] == 2, report
+    assert json.loads(tether("replay", "verify", str(sim_log)).stdout)["ok"]
+
+
+def test_a_log_written_before_version_2_still_verifies():
+    assert MessageLogReader(V1_LOG).header["protocol_version"] == 1
+    report = json.loads(tether("replay", "verify", str(V1_LOG)).stdout)
+    assert report == {"ok": True, "simulators": 1, "steps_compared": 14, "observations_compared": 52,
+                      "mismatches": []}
+    welcome = next(decode(r.data) for r in MessageLogReader(V1_LOG) if isinstance(decode(r.data), Welcome))
+    assert welcome.version == 1
+
+
+def test_a_welcome_of_a_version_not_offered_is_refused():
+    learner = FakeLearner("--protocol", "1")
+    try:
+        hello = learner.receive()
+        assert isinstance(hello, Hello) and hello.versions == (1,)
+        assert b"versions" not in encode(hello)  # byte for byte a version-1 Hello
+        refusal = learner.ask(Welcome(run_id="fake", world=WorldSettings(), version=2))
+        assert isinstance(refusal, Error) and refusal.code == "version", refusal
+        step = learner.ask(Welcome(run_id="fake", world=WorldSettings()))
+        assert isinstance(step, Step) and frame_version(encode(step)) == 1
+        learner.send(Goodbye(reason="done"))
+        status, out, err = learner.finish()
+        assert status == 0 and "protocol v1; 1 bad message from the learner" in out, err
+    finally:
+        learner.close()

@@ -1,0 +1,293 @@
+"""Protocol version 2 (protocol.binary): its frames byte for byte as docs/protocol.md lays them
+out, the same messages as version 1, and the same verdicts as version 1 on the fuzz corpus.
+
+Equivalence: a version-1 frame has a version-2 counterpart when it can be said in version 2's
+layout: its msgpack reads, it has exactly its keys, every array has its dtype code, rank and a
+data length that fits its declared shape, the per-env arrays agree on E and the per-robot ones
+on R. That counterpart carries the same values (the same array bytes, the declared E, R, K, W
+in the header, the same seq and version). What version 2 has no place for (keys, dtype strings,
+msgpack types, a float where an int belongs) cannot be wrong there, so a defect of that kind
+has no counterpart and is not compared.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import struct
+
+import msgpack
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from protocol.binary import FIELDS, SCENARIOS, STEP_HEADER
+from protocol.codec import ProtocolError, decode, encode, frame_version
+from protocol.messages import Act, Message, Step
+from protocol.world import EpisodeSpec
+from tests.fuzz_strategies import acts, messages, spoilt, steps, truncated
+from tests.test_protocol_codec import BAD_FRAMES, BAD_OUTGOING, MESSAGES, assert_same, frame
+
+ARRAY_MESSAGES = {name: m for name, m in MESSAGES.items() if isinstance(m, Step | Act)}
+
+
+def fuzzing(examples: int):
+    return settings(max_examples=examples, database=None, deadline=None, derandomize=True,
+                    suppress_health_check=list(HealthCheck))
+
+
+@pytest.mark.parametrize("msg", MESSAGES.values(), ids=MESSAGES.keys())
+def test_round_trip_gives_the_same_message_as_version_1(msg: Message) -> None:
+    frame = encode(msg, 2)
+    assert_same(decode(frame), msg)
+    assert_same(decode(frame), decode(encode(msg)))
+    assert frame_version(frame) == (2 if isinstance(msg, Step | Act) else 1)
+
+
+def test_only_steps_and_acts_change_form() -> None:
+    for name, msg in MESSAGES.items():
+        same = encode(msg, 2) == encode(msg)
+        assert same != (name in ARRAY_MESSAGES), name
+
+
+# --- byte for byte, as docs/protocol.md says -------------------------------------------------
+
+
+def documented_step(step: Step) -> bytes:
+    """Header <HHIQIII (version 2, kind 'S', E, seq, R, K, W), then the float32 section, the
+    int32 section, the status bytes and the bools, each array C-order in the listed order."""
+    header = struct.pack("<HHIQIII", 2, ord("S"), len(step.status), step.seq, len(step.obs),
+                         len(step.obstacles), len(step.walls))
+    floats = ("goal", "cylinder", "obs", "reward", "robot_pose", "obstacles", "walls")
+    ints = ("robots", "tick", "obstacle_counts", "wall_counts")
+    rest = ("status", "terminated", "truncated", "success", "alive")
+    return header + b"".join(getattr(step, name).tobytes() for name in (*floats, *ints, *rest))
+
+
+def documented_act(act: Act) -> bytes:
+    """Header <HHIQI (version 2, kind 'A', rows, seq, resets), the actions, then one <QddIIII
+    record per reset: seed, gate_opening_m, failure_max_fraction, env, robots, obstacles,
+    scenario (0 open, 1 cylinders, 2 gate)."""
+    header = struct.pack("<HHIQI", 2, ord("A"), len(act.actions), act.seq, len(act.resets))
+    records = [struct.pack("<QddIIII", s.seed, s.gate_opening_m, s.failure_max_fraction, s.env,
+                           s.robots, s.obstacles, ("open", "cylinders", "gate").index(s.scenario))
+               for s in act.resets]
+    return header + act.actions.tobytes() + b"".join(records)
+
+
+@pytest.mark.parametrize("msg", ARRAY_MESSAGES.values(), ids=ARRAY_MESSAGES.keys())
+def test_frames_are_byte_for_byte_the_documented_layout(msg: Step | Act) -> None:
+    documented = documented_step(msg) if isinstance(msg, Step) else documented_act(msg)
+    assert encode(msg, 2) == documented
+
+
+def test_every_array_is_aligned_to_its_item_size_in_the_frame() -> None:
+    step = MESSAGES["step"]
+    frame = encode(step, 2)
+    got = decode(frame)
+    offset = STEP_HEADER.size
+    for dtype, name, _, _ in FIELDS:
+        assert frame.find(getattr(step, name).tobytes(), offset) == offset, name
+        assert offset % dtype.itemsize == 0, name
+        offset += getattr(got, name).nbytes
+    assert offset == len(frame)
+
+
+# --- the same verdicts -----------------------------------------------------------------------
+
+STEP_ROWS = {"obs": "R", "reward": "R", "alive": "R", "robot_pose": "R", "obstacles": "K", "walls": "W"}
+WIDTHS = {"goal": 2, "cylinder": 3, "obs": 31, "robot_pose": 3, "obstacles": 3, "walls": 5, "actions": 2}
+CODES = {name: dtype.str for dtype, name, _, _ in FIELDS} | {"actions": "<f4"}
+INT_FIELDS = ("env", "seed", "robots", "obstacles")
+SPEC_DEFAULTS = {f.name: f.default for f in dataclasses.fields(EpisodeSpec)}
+
+
+class NoCounterpart(Exception):
+    """The version-1 frame cannot be said in version 2's layout."""
+
+
+def counterpart(frame: bytes) -> bytes:
+    """The version-2 frame that carries what version-1 ``frame`` carries (module docstring)."""
+    try:
+        body = msgpack.unpackb(frame, raw=False, strict_map_key=False)
+    except Exception:  # noqa: BLE001 -- any frame msgpack cannot read has no counterpart
+        raise NoCounterpart from None
+    if type(body) is not dict or body.get("type") not in ("step", "act"):
+        raise NoCounterpart
+    kind = body["type"]
+    keys = {"v", "type", "seq", *(CODES if kind == "step" else ("actions", "resets"))} - (
+        {"actions"} if kind == "step" else set())
+    version, seq = body.get("v"), body.get("seq")
+    if set(body) != keys or type(seq) is not int or not 0 <= seq < 2**64:
+        raise NoCounterpart
+    if type(version) is not int or not 0 <= version < 0x80 or version == 2:
+        raise NoCounterpart
+    version = 2 if version == 1 else version
+    if kind == "act":
+        rows, data = _array(body, "actions")
+        resets = body["resets"]
+        if type(resets) is not list:
+            raise NoCounterpart
+        records = b"".join(_record(spec) for spec in resets)
+        return struct.pack("<HHIQI", version, ord("A"), rows, seq, len(resets)) + data + records
+    arrays = {name: _array(body, name) for name in CODES if name != "actions"}
+    envs = {arrays[name][0] for name in CODES if name not in STEP_ROWS and name != "actions"}
+    sizes = {size: {arrays[name][0] for name in STEP_ROWS if STEP_ROWS[name] == size} for size in "RKW"}
+    if len(envs) != 1 or any(len(rows) != 1 for rows in sizes.values()):
+        raise NoCounterpart
+    (rows,), (obstacles,), (walls,) = sizes.values()
+    header = struct.pack("<HHIQIII", version, ord("S"), envs.pop(), seq, rows, obstacles, walls)
+    return header + b"".join(arrays[name][1] for _, name, _, _ in FIELDS)
+
+
+def _array(body: dict, name: str) -> tuple[int, bytes]:
+    """(rows, data) of a well-formed wire array of its dtype and rank."""
+    wire = body[name]
+    if type(wire) is not dict or set(wire) != {"dtype", "shape", "data"} or wire["dtype"] != CODES[name]:
+        raise NoCounterpart
+    shape, data = wire["shape"], wire["data"]
+    rank = 2 if name in WIDTHS else 1
+    if type(shape) is not list or len(shape) != rank or any(type(n) is not int or n < 0 for n in shape):
+        raise NoCounterpart
+    if (rank == 2 and shape[1] != WIDTHS[name]) or shape[0] >= 2**32 or type(data) is not bytes:
+        raise NoCounterpart
+    if len(data) != math.prod(shape) * (1 if CODES[name] in ("|u1", "|b1") else 4):
+        raise NoCounterpart
+    return shape[0], data
+
+
+def _record(spec: object) -> bytes:
+    if type(spec) is not dict or not set(spec) <= set(SPEC_DEFAULTS):
+        raise NoCounterpart
+    values = {**SPEC_DEFAULTS, **spec}
+    if any(name not in values for name in ("env", "seed", "robots")):
+        raise NoCounterpart
+    ints = [values[name] for name in INT_FIELDS]
+    floats = [values["gate_opening_m"], values["failure_max_fraction"]]
+    if any(type(v) is not int for v in ints) or any(type(v) not in (int, float) for v in floats):
+        raise NoCounterpart
+    if type(values["scenario"]) is not str:
+        raise NoCounterpart
+    scenario = SCENARIOS.index(values["scenario"]) if values["scenario"] in SCENARIOS else len(SCENARIOS)
+    env, seed, robots, obstacles = ints
+    try:
+        return struct.pack("<QddIIII", seed, *floats, env, robots, obstacles, scenario)
+    except struct.error:  # a value beyond its field's width: no counterpart
+        raise NoCounterpart from None
+
+
+def verdict(frame: bytes) -> tuple[str, int] | Message:
+    try:
+        return decode(frame)
+    except ProtocolError as err:
+        return err.code, err.seq
+
+
+def test_the_fuzz_corpus_gets_the_same_verdicts_in_both_versions() -> None:
+    compared: dict[str, int] = {}
+
+    @fuzzing(1500)
+    @given(spoilt(st.one_of(steps(), acts())))
+    def same(bad):
+        try:
+            lean = counterpart(bad.frames[0])
+        except NoCounterpart:
+            return
+        v1, v2 = verdict(bad.frames[0]), verdict(lean)
+        assert v1 == (bad.code, bad.echo), bad.what
+        assert v2 == v1, f"{bad.what}: version 1 {v1}, version 2 {v2}"
+        defect = bad.what.split(": ", 1)[1]
+        compared[defect] = compared.get(defect, 0) + 1
+
+    same()
+    # Every kind of defect that has a counterpart was met: version, seq, values, resets.
+    for kind in ("v:", "seq out of range", "step.status", "step.negative", "step.robots",
+                 "step.idle", "not finite", "bool byte", "resets["):
+        assert any(kind in what for what in compared), (kind, sorted(compared))
+    assert sum(compared.values()) > 300, compared
+
+
+def _rows_short(b: dict) -> None:
+    """Every per-robot array one row short of the robots the Step counts."""
+    for name in ("obs", "reward", "alive", "robot_pose"):
+        wire = b[name]
+        row = len(wire["data"]) // wire["shape"][0]
+        wire["shape"][0] -= 1
+        wire["data"] = wire["data"][:-row]
+
+
+SAME_VERDICT_FRAMES = {
+    **{name: data for name, (data, _, _) in BAD_FRAMES.items()},
+    "rows_short": frame(MESSAGES["step"], _rows_short),
+}
+
+
+COMPARABLE = {"wrong_obstacle_rows", "nan", "inf", "bad_status", "negative_robot_count",
+              "idle_env_with_robots", "bad_bool_byte", "episode_spec_robots_0",
+              "episode_spec_unknown_scenario", "episode_spec_env_twice", "rows_short"}
+"""The frames above that have a version-2 counterpart (the others' defects have no place there)."""
+
+
+@pytest.mark.parametrize("name", SAME_VERDICT_FRAMES)
+def test_the_codec_tests_bad_frames_get_the_same_verdicts(name: str) -> None:
+    data = SAME_VERDICT_FRAMES[name]
+    try:
+        lean = counterpart(data)
+    except NoCounterpart:
+        assert name not in COMPARABLE
+        return
+    assert name in COMPARABLE
+    assert verdict(lean) == verdict(data)
+
+
+@fuzzing(300)
+@given(messages)
+def test_valid_messages_are_accepted_alike(msg: Message) -> None:
+    if isinstance(msg, Step | Act):
+        assert counterpart(encode(msg)) == encode(msg, 2)
+        assert_same(decode(encode(msg, 2)), decode(encode(msg)))
+
+
+@fuzzing(300)
+@given(truncated(st.one_of(steps(), acts())), st.data())
+def test_a_cut_or_lengthened_frame_is_malformed_in_both(bad, data: st.DataObject) -> None:
+    v1_frame = bad.frames[0]
+    assert verdict(v1_frame) == ("malformed", -1)
+    msg = data.draw(st.one_of(steps(), acts()))
+    frame = encode(msg, 2)
+    cut = data.draw(st.integers(0, len(frame) - 1))
+    assert verdict(frame[:cut])[0] in ("malformed", "version") and verdict(frame[:cut])[1] == -1
+    assert verdict(frame + data.draw(st.binary(min_size=1, max_size=8))) == ("malformed", -1)
+
+
+@fuzzing(400)
+@given(st.sampled_from([b"\x02\x00S\x00", b"\x02\x00A\x00"]), st.binary(max_size=400))
+def test_random_bytes_after_a_binary_header_raise_only_protocol_error(head: bytes, tail: bytes) -> None:
+    with pytest.raises(ProtocolError):
+        decode(head + tail)
+
+
+@pytest.mark.parametrize("msg", BAD_OUTGOING.values(), ids=BAD_OUTGOING.keys())
+def test_encode_refuses_what_version_1_refuses(msg: Message) -> None:
+    with pytest.raises(ProtocolError) as v1:
+        encode(msg)
+    with pytest.raises(ProtocolError) as v2:
+        encode(msg, 2)
+    assert (v2.value.code, v2.value.detail) == (v1.value.code, v1.value.detail)
+
+
+def test_refusals_name_the_field() -> None:
+    step = MESSAGES["step"]
+    frame = bytearray(encode(step, 2))
+    at = STEP_HEADER.size + 4 * (len(step.goal.reshape(-1)) + len(step.cylinder.reshape(-1)) + 3)
+    frame[at:at + 4] = struct.pack("<f", math.nan)
+    with pytest.raises(ProtocolError, match=r"step\.obs: value nan at flat index 3 is not finite") as err:
+        decode(bytes(frame))
+    assert (err.value.code, err.value.seq) == ("bad_field", step.seq)
+    wide = dataclasses.replace(step, obs=step.obs[:-1])
+    with pytest.raises(ProtocolError, match=r"step\.obs: expected shape \(6, 31\), got \(5, 31\)"):
+        encode(wide, 2)
+    lying = bytearray(encode(step, 2))
+    lying[16:20] = struct.pack("<I", 5)  # R: one row fewer than the robots (and one obs row)
+    with pytest.raises(ProtocolError, match=r"step: \d+ bytes, its header's sizes"):
+        decode(bytes(lying))
