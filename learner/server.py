@@ -32,6 +32,7 @@ from protocol.security import secure_server
 from protocol.world import EpisodeSpec, WorldSettings
 
 POLL_MS = 200
+IDLE, DONE = int(EnvStatus.IDLE), int(EnvStatus.DONE)
 NAME_REUSE_AFTER_S = 0.5
 """A Hello may take over the name of a session silent this long (a process that died and was
 started again: `tether run` waits 1 s first); a live simulator's name is refused, so that two
@@ -45,7 +46,6 @@ class Episode:
     index: int
     spec: EpisodeSpec
     started: float
-    return_sum: float = 0.0
 
 
 @dataclass
@@ -62,6 +62,20 @@ class SimSession:
     episodes: list[Episode | None] = field(default_factory=list)
     track: EnvTrack = field(default_factory=lambda: EnvTrack.of(0))
     """What its envs' Steps said so far, for the meaning checks (learner.step_checks)."""
+    running: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    """bool (E,): which envs have an episode (``episodes``, as an array for per-tick checks)."""
+    robots: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
+    """int (E,): the robots of each env's episode, 0 where none runs."""
+    returns: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """float (E,): each running episode's return so far (the sum of its ticks' mean rewards)."""
+
+    @classmethod
+    def of(cls, **fields) -> SimSession:
+        """A session with no episode running in any of its ``n_envs`` envs."""
+        n_envs = fields["n_envs"]
+        return cls(**fields, episodes=[None] * n_envs, track=EnvTrack.of(n_envs),
+                   running=np.zeros(n_envs, bool), robots=np.zeros(n_envs, np.int32),
+                   returns=np.zeros(n_envs))
 
 
 class LearnerServer:
@@ -228,14 +242,12 @@ class LearnerServer:
             self._take_over_name(message, now)
             self._joined.add(message.sim_name)
             self._event("joined", sim=message.sim_name, pid=message.pid, envs=message.n_envs)
-            self.sessions[identity] = SimSession(
+            self.sessions[identity] = SimSession.of(
                 name=message.sim_name,
                 n_envs=message.n_envs,
                 pid=message.pid,
                 version=version,
                 last_seen=now,
-                episodes=[None] * message.n_envs,
-                track=EnvTrack.of(message.n_envs),
             )
             return Welcome(run_id=self.run_id, world=self.world, version=version)
         if session is None:
@@ -283,7 +295,7 @@ class LearnerServer:
                        actions: np.ndarray):
         """Account the Step's rewards and endings, start new episodes: the answer to send."""
         step = request.step
-        self._account(session, step, request.starts)
+        self._account(session, step)
         if len(self._joined) < self.expected_sims:
             # Hold the episodes until every expected simulator is in, so they share the work.
             return Act(seq=step.seq, actions=actions)
@@ -299,7 +311,11 @@ class LearnerServer:
         return Act(seq=step.seq, actions=actions, resets=tuple(resets))
 
     def _check_layout(self, session: SimSession, step: Step) -> None:
-        """A simulator may only report the episodes this server started, with their robots."""
+        """A simulator may only report the episodes this server started, with their robots:
+        checked for all envs at once, then worded env by env where one is wrong."""
+        idle = step.status == IDLE
+        if not ((idle == session.running) | (~idle & (step.robots != session.robots))).any():
+            return
         for env, status in enumerate(step.status):
             episode = session.episodes[env]
             if status == EnvStatus.IDLE:
@@ -314,16 +330,20 @@ class LearnerServer:
                     step.seq,
                 )
 
-    def _account(self, session: SimSession, step: Step, starts: np.ndarray) -> None:
-        """Add the tick's rewards to each episode and record the episodes that ended."""
-        for env, status in enumerate(step.status):
-            episode = session.episodes[env]
-            if episode is None or self.director.stopped:
-                continue
-            rows = step.reward[starts[env] : starts[env + 1]]
-            episode.return_sum += float(rows.mean())
-            if status == EnvStatus.DONE:
-                self._finish(session, env, episode, step)
+    def _account(self, session: SimSession, step: Step) -> None:
+        """Add the tick's mean rewards to each episode and record the episodes that ended.
+
+        The rows are those of the running envs, in env order, each with the plan's robots
+        (``_check_layout``): one row-wise mean over them gives each episode's, bit for bit.
+        """
+        if self.director.stopped or not session.running.any():
+            return
+        robots = self.director.plan.robots
+        session.returns[session.running] += step.reward.reshape(-1, robots).mean(axis=1)
+        for env in (step.status == DONE).nonzero()[0].tolist():
+            if self.director.stopped:  # an episode's end stopped the run: the others are dropped
+                return
+            self._finish(session, env, session.episodes[env], step)
 
     def _finish(self, session: SimSession, env: int, episode: Episode, step: Step) -> None:
         spec = episode.spec
@@ -339,12 +359,12 @@ class LearnerServer:
             env=env,
             ticks=int(step.tick[env]),
             success=bool(step.success[env]),
-            return_mean=episode.return_sum,
+            return_mean=float(session.returns[env]),
             wall_s=time.monotonic() - episode.started,
         )
         self.records.write(record, self.controller.episode_finished(record))
         self.director.episode_finished(episode.index)
-        session.episodes[env] = None
+        self._set_episode(session, env, None)
         self.stats["episodes_finished"] += 1
         if self.on_episode_recorded is not None:
             began = time.monotonic()
@@ -357,17 +377,23 @@ class LearnerServer:
     def _resets(self, session: SimSession) -> list[EpisodeSpec]:
         """Start the director's next episodes in this simulator's free environments."""
         resets = []
-        for env in range(session.n_envs):
-            if session.episodes[env] is not None:
-                continue
+        for env in (~session.running).nonzero()[0].tolist():
             handed = self.director.next_episode(env)
             if handed is None:
                 break
             index, spec = handed
-            session.episodes[env] = Episode(index=index, spec=spec, started=time.monotonic())
+            self._set_episode(session, env, Episode(index=index, spec=spec, started=time.monotonic()))
             session.track.started(spec)
             resets.append(spec)
         return resets
+
+    @staticmethod
+    def _set_episode(session: SimSession, env: int, episode: Episode | None) -> None:
+        """Start or end the episode of ``env``, keeping the session's per-env arrays in step."""
+        session.episodes[env] = episode
+        session.running[env] = episode is not None
+        session.robots[env] = 0 if episode is None else episode.spec.robots
+        session.returns[env] = 0.0
 
     def _note_refused_client(self) -> None:
         event = recv_monitor_message(self._monitor)
