@@ -18,6 +18,10 @@ from learner.config import ExperimentConfig
 from learner.director import Director
 from learner.records import EventWriter, read_records
 
+VALIDATION_SIMS = 2
+"""Simulator processes of a validation: the training run's own wait idle meanwhile, so the
+validation may have the cores they leave."""
+
 
 class EarlyStop:
     """Validates the checkpoints of one training run and stops its director at the target."""
@@ -41,7 +45,8 @@ class EarlyStop:
         if training < self.rule.training_success:
             return
         began = time.monotonic()
-        rate = validate(model, self.config, self.rule.validation_episodes)["success_rate"]
+        rate = validate(model, self.config, self.rule.validation_episodes,
+                        **{"sims.processes": VALIDATION_SIMS})["success_rate"]
         episodes = self.director.finished
         self.events.write("validated", episodes=episodes, model=model.name, success_rate=rate,
                           validation_episodes=self.rule.validation_episodes,

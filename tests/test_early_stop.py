@@ -74,7 +74,7 @@ def _early_stop(tmp_path, successes: list[bool], monkeypatch, rate: float, **rul
         director.episode_finished(director.next_episode(0)[0])
     calls = []
     monkeypatch.setattr(tether.evaluate, "validate",
-                        lambda *args: calls.append(args) or {"success_rate": rate})
+                        lambda *args, **settings: calls.append(args) or {"success_rate": rate})
     events = EventWriter(run_dir)
     return EarlyStop(config, run_dir, director, events), director, calls, events
 

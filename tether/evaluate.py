@@ -116,11 +116,12 @@ def checkpoint_overrides(checkpoint: Path, world: WorldSettings, episodes: dict[
     }
 
 
-def validate(checkpoint: Path, trained: ExperimentConfig, episodes: int) -> dict[str, Any]:
+def validate(checkpoint: Path, trained: ExperimentConfig, episodes: int,
+             **settings: Any) -> dict[str, Any]:
     """Greedy summary of ``checkpoint`` on ``episodes`` validation seeds of the episodes it was
-    trained on."""
+    trained on; ``settings`` as for ``evaluate_checkpoint`` (how many simulators, ...)."""
     return evaluate_checkpoint(checkpoint, trained.world, trained_episodes(trained), episodes,
-                               "validation")
+                               "validation", **settings)
 
 
 def trained_episodes(trained: ExperimentConfig) -> dict[str, Any]:
