@@ -134,7 +134,7 @@ def _decode_step(data: bytes) -> Step:
                             f"R {rows}, K {obstacles}, W {walls}) make {where.size}")
     (_, n_floats, floats_at), (_, n_ints, ints_at), (_, _, status_at), (_, _, flags_at) = where.sections
     try:
-        sums = _check_envs(data[status_at:flags_at], data[ints_at:status_at], envs)
+        sums = check_envs(data[status_at:flags_at], data[ints_at:status_at], envs)
         if sums != (rows, obstacles, walls):
             _refuse_sizes(sums, (rows, obstacles, walls))
         sections = [np.frombuffer(data, dtype, n, at) for dtype, n, at in where.sections]
@@ -200,7 +200,7 @@ def _check_seq(seq: Any, name: str) -> None:
         raise ProtocolError("bad_field", f"{name}: {seq} is outside [0, {MAX_SEQ}]")
 
 
-def _check_envs(status: bytes, ints: bytes, envs: int) -> tuple[int, int, int]:
+def check_envs(status: bytes, ints: bytes, envs: int) -> tuple[int, int, int]:
     """Check the per-env values (statuses known, counts and ticks non-negative, at most 64
     robots, none in an idle env); return the rows the counts announce: R, K and W.
 
@@ -288,11 +288,15 @@ def encode_step(msg: Step) -> bytes:
         shapes = list(map(_SHAPE_OF, arrays))
         if [shapes[i] for i in _ENV_FIELDS] == _env_shapes(envs):
             ints = b"".join(map(_TOBYTES, arrays[_INTS]))
-            sizes = (envs, *_check_envs(status.tobytes(), ints, envs))
+            sizes = (envs, *check_envs(status.tobytes(), ints, envs))
             where = layout(sizes)
             if shapes == where.shapes:
-                return _checked(b"".join([STEP_HEADER.pack(VERSION, STEP_KIND, envs, msg.seq, *sizes[1:]),
-                                          *map(_TOBYTES, arrays)]), where)
+                header = STEP_HEADER.pack(VERSION, STEP_KIND, envs, msg.seq, *sizes[1:])
+                try:  # a C-contiguous array is its own bytes: joined without a copy of its own
+                    frame = b"".join([header, *arrays])
+                except TypeError:  # another memory layout
+                    frame = b"".join([header, *map(_TOBYTES, arrays)])
+                return _checked(frame, where)
     return _encode_step_slowly(msg, arrays)
 
 
@@ -306,7 +310,7 @@ def _encode_step_slowly(msg: Step, arrays: tuple[Any, ...]) -> bytes:
         envs = len(_blob(status, _U1, "status", 0, None))
     blobs = [_blob(a, dtype, name, width, envs) if rows == ENVS else b""
              for a, (dtype, name, width, rows) in zip(arrays, FIELDS, strict=True)]
-    sizes = (envs, *_check_envs(blobs[_FIELD_INDEX["status"]], b"".join(blobs[_INTS]), envs))
+    sizes = (envs, *check_envs(blobs[_FIELD_INDEX["status"]], b"".join(blobs[_INTS]), envs))
     for i, (a, (dtype, name, width, rows)) in enumerate(zip(arrays, FIELDS, strict=True)):
         if rows != ENVS:
             blobs[i] = _blob(a, dtype, name, width, sizes[rows])

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Iterator, Mapping
-from itertools import compress
 from typing import Any
 
 import msgpack
@@ -37,7 +36,6 @@ from protocol.messages import (
     OBS_SIZE,
     PROTOCOL_VERSIONS,
     Act,
-    EnvStatus,
     Error,
     Goodbye,
     Hello,
@@ -47,7 +45,7 @@ from protocol.messages import (
     filler,
 )
 from protocol.schema import SchemaError, from_dict, to_dict
-from protocol.world import MAX_ROBOTS_PER_ENV, EpisodeSpec, WorldSettings
+from protocol.world import EpisodeSpec, WorldSettings
 
 __all__ = ["MAX_ENVS", "MAX_MESSAGE_BYTES", "MAX_SEQ", "MAX_STR_LEN", "TRANSPORT_LIMIT_BYTES",
            "ProtocolError", "decode", "encode", "frame_version"]
@@ -62,12 +60,6 @@ _MAX_VERSIONS = 16
 _OPTIONAL = {"hello": {"versions": [1]}, "welcome": {"version": 1}}
 """Keys added after version 1, each with the value it takes when absent; a sender leaves a key
 out when it has that value, so that a version-1 peer never reads it."""
-
-_STATUS_BYTES = bytes(EnvStatus)
-_IDLE_MASK = bytes(1 if s == EnvStatus.IDLE else 0 for s in range(256))
-"""``bytes.translate`` table: status byte -> 1 where the env is idle."""
-_NO_SIGN_BIT = bytes(range(0x80))
-"""``bytes.translate`` delete table: of little-endian int32 high bytes, it leaves the negatives'."""
 
 # A Step's arrays, in wire order. Per-env arrays have one row per environment; per-row arrays
 # are concatenated over the environments, and their first axis is the sum of the named per-env
@@ -98,7 +90,6 @@ _ROW_FIELDS = tuple(
         ("walls", "<f4", "wall_counts", 5),
     )
 )
-_NON_NEGATIVE = ("tick", "robots", "obstacle_counts", "wall_counts")
 _ACTIONS = ArrayField("act.actions", "<f4", 2)
 
 
@@ -286,43 +277,12 @@ def _step_fields(
 
 
 def _check_env_values(wire: Mapping[str, Any], arrays: Mapping[str, Any]) -> dict[str, int]:
-    """Check status and count values; return each count array's sum (the rows it announces).
-
-    Per-env arrays hold a few to a few dozen values, where one numpy reduction (~2 us) costs
-    more than bytes methods and Python lists. Python's ``min`` over 4 x 64 counts took 8 us,
-    though, so a negative is found by one scan for a sign bit in the high bytes of the wire's
-    little-endian int32s; values are read (``tolist``, any byte order) only where needed.
-    """
+    """Check status and count values (version 2's checks of the same bytes, in the same
+    words); return each count array's sum (the rows it announces)."""
     status = wire["status"]["data"]
-    if status.translate(None, _STATUS_BYTES):
-        bad = next(i for i, s in enumerate(status) if s not in _STATUS_BYTES)
-        raise ProtocolError("bad_field", f"step.status[{bad}]: {status[bad]} is no EnvStatus")
-    counts = (wire["tick"]["data"] + wire["robots"]["data"] + wire["obstacle_counts"]["data"]
-              + wire["wall_counts"]["data"])
-    if counts[3::4].translate(None, _NO_SIGN_BIT):
-        _refuse_negative(arrays)
-    robots = arrays["robots"].tolist()
-    if status and max(robots) > MAX_ROBOTS_PER_ENV:
-        bad = robots.index(max(robots))
-        raise ProtocolError(
-            "bad_field", f"step.robots[{bad}]: {robots[bad]} is over {MAX_ROBOTS_PER_ENV}"
-        )
-    if any(compress(robots, status.translate(_IDLE_MASK))):
-        raise ProtocolError("bad_field", "step.robots: an IDLE env has robots")
-    return {
-        "robots": sum(robots),
-        "obstacle_counts": sum(arrays["obstacle_counts"].tolist()),
-        "wall_counts": sum(arrays["wall_counts"].tolist()),
-    }
-
-
-def _refuse_negative(arrays: Mapping[str, Any]) -> None:
-    """Name the first negative value, in ``_NON_NEGATIVE`` order."""
-    for name in _NON_NEGATIVE:
-        values = arrays[name].tolist()
-        if min(values) < 0:
-            bad = values.index(min(values))
-            raise ProtocolError("bad_field", f"step.{name}[{bad}]: {values[bad]} is negative")
+    ints = b"".join([wire[name]["data"] for name in ("robots", "tick", "obstacle_counts", "wall_counts")])
+    rows, obstacles, walls = binary.check_envs(status, ints, len(status))
+    return {"robots": rows, "obstacle_counts": obstacles, "wall_counts": walls}
 
 
 # --- one encoder and one decoder per message type ------------------------------------------

@@ -17,6 +17,7 @@ import math
 import struct
 
 import msgpack
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -256,7 +257,7 @@ def test_a_cut_or_lengthened_frame_is_malformed_in_both(bad, data: st.DataObject
     msg = data.draw(st.one_of(steps(), acts()))
     frame = encode(msg, 2)
     cut = data.draw(st.integers(0, len(frame) - 1))
-    assert verdict(frame[:cut])[0] in ("malformed", "version") and verdict(frame[:cut])[1] == -1
+    assert verdict(frame[:cut]) == ("malformed", -1)
     assert verdict(frame + data.draw(st.binary(min_size=1, max_size=8))) == ("malformed", -1)
 
 
@@ -291,3 +292,10 @@ def test_refusals_name_the_field() -> None:
     lying[16:20] = struct.pack("<I", 5)  # R: one row fewer than the robots (and one obs row)
     with pytest.raises(ProtocolError, match=r"step: \d+ bytes, its header's sizes"):
         decode(bytes(lying))
+
+
+def test_strided_and_big_endian_arrays_travel_as_little_endian_c_order() -> None:
+    step = MESSAGES["step"]
+    odd = dataclasses.replace(step, obs=np.asfortranarray(step.obs), goal=step.goal.astype(">f4"),
+                              robot_pose=np.repeat(step.robot_pose, 2, axis=0)[::2])
+    assert encode(odd, 2) == encode(step, 2)
