@@ -3,14 +3,14 @@
     python -m bench.update_bench [--quick]
 
 Prints, as medians:
-  * ms per update of DQN and TD3 with the learners' FusedAdam, against torch's own
+  * ms per update of DQN and TD3 with the learners' FlatAdam, against torch's own
     ``Adam(fused=True)`` and plain Adam (TD3 timed over whole policy cycles, so the delayed actor
     step is averaged in);
   * where a DQN update's time goes: replay sample, TD target, forward + loss, backward (timed as
     forward + loss + backward less forward + loss), optimiser step; and the 4-robot ``act``
     (paper mode's per-tick acting) against the bare no-grad forward of the same 4 rows, its floor;
-  * the choices inside an update: replay sampling by fancy indexing (kept) against gathering
-    into preallocated arrays, and the foreach Polyak update (kept) against a per-tensor loop;
+  * a choice inside an update: replay sampling by fancy indexing (kept) against gathering
+    into preallocated arrays;
   * µs per batch-1 ``act`` (one robot), greedy and exploring.
 Variants are timed in alternating rounds so that drift on a noisy machine hits them alike.
 """
@@ -27,7 +27,6 @@ import torch
 import torch.nn.functional as F
 
 from learner.algorithms import make_algorithm
-from learner.networks import polyak_update
 from learner.replay import Batch, ReplayBuffer
 
 BATCH = 100
@@ -98,7 +97,7 @@ def bench_updates(name: str, replay: ReplayBuffer, calls: int, rounds: int) -> N
             steps(algo)()
     result = alternate({k: steps(a) for k, a in algos.items()}, calls, rounds)
     ours, fused, plain = (result[k] / cycle * 1e3 for k in ("ours", "torch fused", "plain"))
-    print(f"{name:5s} update  FusedAdam {ours:6.3f} ms   Adam(fused=True) {fused:6.3f} ms   "
+    print(f"{name:5s} update  FlatAdam {ours:6.3f} ms   Adam(fused=True) {fused:6.3f} ms   "
           f"Adam {plain:6.3f} ms")
 
 
@@ -164,23 +163,6 @@ def bench_choices(replay: ReplayBuffer, calls: int, rounds: int) -> None:
                         "preallocated": sample_preallocated}, calls, rounds)
     print(f"replay sample, batch {BATCH}: fancy indexing {result['fancy'] * 1e6:5.1f} µs   "
           f"into preallocated arrays {result['preallocated'] * 1e6:5.1f} µs")
-
-    td3 = make_algorithm("td3", None, seed=0, device="cpu")
-    pairs = [(td3.actor_target, td3.actor), (td3.critics_target, td3.critics)]
-
-    @torch.no_grad()
-    def polyak_loop() -> None:
-        for target, source in pairs:
-            for t, s in zip(target.parameters(), source.parameters(), strict=True):
-                t.mul_(1 - 0.005).add_(s, alpha=0.005)
-
-    def polyak_foreach() -> None:
-        for target, source in pairs:
-            polyak_update(target, source, 0.005)
-
-    result = alternate({"foreach": polyak_foreach, "loop": polyak_loop}, calls, rounds)
-    print(f"TD3 Polyak update (actor + 2 critics): foreach lerp {result['foreach'] * 1e6:5.1f} µs"
-          f"   per-tensor loop {result['loop'] * 1e6:5.1f} µs")
 
 
 def bench_act(calls: int, rounds: int) -> None:

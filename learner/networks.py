@@ -6,6 +6,7 @@ train small versions of the same architectures; the paper's sizes are the config
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import torch
@@ -70,73 +71,117 @@ class Critic(nn.Module):
         return mlp_forward(self.net, torch.cat([obs, action], dim=1)).squeeze(1)
 
 
-class FusedAdam(torch.optim.Adam):
-    """``torch.optim.Adam(fused=True)`` with a lean ``step`` and ``zero_grad``.
+class FlatAdam(torch.optim.Adam):
+    """Adam whose parameters, gradient and moments are each one flat tensor, so that a step is
+    six tensor ops whatever the number of layers.
 
-    At the DQN's sizes the stock step spends ~110 µs of its ~165 µs around the one fused kernel:
-    the hook and profiler wrapper torch puts on every ``step`` (~45 µs), option checks, state
-    look-ups and grouping the tensors by device and dtype; ``zero_grad`` takes ~25 µs. Per update
-    of ~1.3 ms that is a tenth. Here a step with every gradient present calls the two kernels
-    torch's ``_fused_adam`` calls, on the same state tensors, so results, ``state_dict`` and
-    checkpoints are the stock optimiser's (tests/test_learner_networks.py checks bit for bit);
-    the first step, which creates the state, and a parameter without a gradient go the stock way.
-    The price of skipping the wrapper: step hooks are refused, and torch's profiler does not see
-    an ``Optimizer.step`` record (its kernels it still does).
+    At the DQN's sizes torch's own ``Adam.step`` spends most of its time around the arithmetic
+    (its hook and profiler wrapper, option checks, per-tensor state, grouping tensors by device
+    and dtype): bench/update_bench.py. Here the parameters are made views of one buffer
+    (``Tensor.set_``), so modules, ``state_dict`` and ``load_state_dict`` see them as before;
+    each step gathers the gradients with one ``torch.cat`` and updates the buffer in place. The
+    state is kept in torch's Adam layout (per-parameter views of the flat moments), so
+    ``state_dict`` and checkpoints are Adam's and a state saved by torch's Adam loads. The
+    update is Adam's (eps added to the bias-corrected root, as torch does), rounded by other
+    kernels than torch's: not bit for bit the same, but deterministic. It takes one parameter
+    group, no closure and no hooks, and every parameter needs a gradient at every step.
     """
 
     def __init__(self, params, lr: float) -> None:
-        super().__init__(params, lr=lr, fused=True)
+        super().__init__(params, lr=lr)
         if len(self.param_groups) != 1:
-            raise ValueError("FusedAdam takes one parameter group")
+            raise ValueError("FlatAdam takes one parameter group")
         self._params: list[torch.Tensor] = self.param_groups[0]["params"]
-
-    def step(self, closure=None):  # noqa: ANN001, ANN201 - torch's signature
-        params, state = self._params, self.state
-        grads = [p.grad for p in params]
-        if closure is not None or len(state) != len(params) or any(g is None for g in grads):
-            return super().step(closure)
-        group = self.param_groups[0]
-        states = [state[p] for p in params]
-        steps = [s["step"] for s in states]
-        beta1, beta2 = group["betas"]
+        sizes = [p.numel() for p in self._params]
         with torch.no_grad():
-            torch._foreach_add_(steps, 1)
-            torch._fused_adam_(
-                params, grads, [s["exp_avg"] for s in states], [s["exp_avg_sq"] for s in states],
-                [], steps, amsgrad=False, lr=group["lr"], beta1=beta1, beta2=beta2,
-                weight_decay=0.0, eps=group["eps"], maximize=False, grad_scale=None,
-                found_inf=None)
+            self._flat = torch.cat([p.detach().reshape(-1) for p in self._params])
+            for p, view in zip(self._params, self._flat.split(sizes), strict=True):
+                p.set_(view.view_as(p))
+        self._grad = torch.empty_like(self._flat)
+        self._denom = torch.empty_like(self._flat)
+        self._exp_avg = torch.zeros_like(self._flat)
+        self._exp_avg_sq = torch.zeros_like(self._flat)
+        self._steps = torch.zeros(len(self._params))  # torch's per-parameter float32 "step"
+        self._sizes = sizes
+        self._point_state()
+
+    def _point_state(self) -> None:
+        """Make each parameter's Adam state views of the flat moments and steps."""
+        moments = zip(self._exp_avg.split(self._sizes), self._exp_avg_sq.split(self._sizes),
+                      strict=True)
+        for i, (p, (exp_avg, exp_avg_sq)) in enumerate(zip(self._params, moments, strict=True)):
+            self.state[p] = {"step": self._steps[i], "exp_avg": exp_avg.view_as(p),
+                             "exp_avg_sq": exp_avg_sq.view_as(p)}
+
+    @torch.no_grad()
+    def step(self, closure=None):  # noqa: ANN001, ANN201 - torch's signature
+        if closure is not None:
+            raise ValueError("FlatAdam.step takes no closure")
+        grads = [p.grad for p in self._params]
+        if any(g is None for g in grads):
+            raise ValueError("FlatAdam.step needs a gradient for every parameter")
+        torch.cat([g.reshape(-1) for g in grads], out=self._grad)
+        self._steps.add_(1)
+        t = self._steps[0].item()
+        group = self.param_groups[0]
+        beta1, beta2 = group["betas"]
+        root_bias2 = math.sqrt(1 - beta2**t)
+        self._exp_avg.lerp_(self._grad, 1 - beta1)
+        self._exp_avg_sq.mul_(beta2).addcmul_(self._grad, self._grad, value=1 - beta2)
+        # lr/(1-β1^t) · m / (sqrt(v)/sqrt(1-β2^t) + eps), with the root's divide folded in
+        torch.sqrt(self._exp_avg_sq, out=self._denom).add_(group["eps"] * root_bias2)
+        self._flat.addcdiv_(self._exp_avg, self._denom, value=-group["lr"] * root_bias2 / (1 - beta1**t))
         return None
 
-    step.hooked = True  # type: ignore[attr-defined]  # keeps torch from wrapping it (see above)
+    # torch wraps an optimiser class's step in its hook and profiler wrapper unless the step is
+    # marked as wrapped (what it marks itself); were a torch to ignore the mark, the step would
+    # only be wrapped again: slower, the same result.
+    step.hooked = True  # type: ignore[attr-defined]
 
     def zero_grad(self, set_to_none: bool = True) -> None:
+        """Drop the gradients (``set_to_none=False`` is refused: the next backward makes new ones)."""
         if not set_to_none:
-            super().zero_grad(set_to_none=False)
-            return
+            raise ValueError("FlatAdam.zero_grad only sets gradients to None")
         for p in self._params:
             p.grad = None
 
+    def load_state_dict(self, state_dict: dict) -> None:
+        """torch's Adam ``load_state_dict``, then the loaded state copied into the flat tensors
+        (an Adam state of other layouts, e.g. a per-parameter ``step`` of any value, too)."""
+        super().load_state_dict(state_dict)
+        with torch.no_grad():
+            for i, p in enumerate(self._params):
+                loaded = self.state[p]
+                if set(loaded) != {"step", "exp_avg", "exp_avg_sq"}:
+                    raise ValueError(f"not a state of this Adam: parameter {i} has {sorted(loaded)}")
+                self._steps[i].copy_(loaded["step"])
+            if not torch.all(self._steps == self._steps[0]):
+                raise ValueError("not a state of this Adam: its parameters took different step counts")
+            for name, flat in (("exp_avg", self._exp_avg), ("exp_avg_sq", self._exp_avg_sq)):
+                torch.cat([self.state[p][name].reshape(-1) for p in self._params], out=flat)
+        self._point_state()
+
     def register_step_pre_hook(self, hook):  # noqa: ANN001, ANN201
-        raise NotImplementedError("FusedAdam.step runs no hooks")
+        raise NotImplementedError("FlatAdam.step runs no hooks")
 
     register_step_post_hook = register_step_pre_hook
 
 
-def adam(params, lr: float) -> FusedAdam:
-    """Adam with the fused kernel: one pass over all parameters instead of several small ops per
-    tensor. bench/update_bench.py: a DQN update takes 1.05 ms with FusedAdam, 1.23 with torch's
-    Adam(fused=True), 1.57 with plain Adam; a TD3 one 11.1, 11.6 and 13.1 ms."""
-    return FusedAdam(params, lr)
+def adam(params, lr: float) -> FlatAdam:
+    """The learners' Adam (FlatAdam). bench/update_bench.py times it against torch's
+    ``Adam(fused=True)`` and plain ``Adam``; docs/performance.md has the figures."""
+    return FlatAdam(params, lr)
 
 
 @torch.no_grad()
 def hard_update(target: nn.Module, source: nn.Module) -> None:
     """Copy ``source``'s parameters into ``target`` (DQN: every 1,000 learning steps)."""
-    torch._foreach_copy_(list(target.parameters()), list(source.parameters()))
+    for t, s in zip(target.parameters(), source.parameters(), strict=True):
+        t.copy_(s)
 
 
 @torch.no_grad()
 def polyak_update(target: nn.Module, source: nn.Module, tau: float) -> None:
-    """target ← (1 - τ)·target + τ·source, in place, one fused op over all parameters."""
-    torch._foreach_lerp_(list(target.parameters()), list(source.parameters()), tau)
+    """target ← (1 - τ)·target + τ·source, in place, one ``lerp_`` per parameter tensor."""
+    for t, s in zip(target.parameters(), source.parameters(), strict=True):
+        t.lerp_(s, tau)
