@@ -8,7 +8,7 @@ BIN    := $(VENV)/bin
 # instead (about 750 MB). Empty, the default, installs the pinned wheel from pip's own index.
 TORCH_PIN := torch==2.13.0
 TORCH_INDEX ?=
-# `make run`: train DQN until a checkpoint validates at 90 %, test it, plot, make a video.
+# `make run`: train DQN until a checkpoint validates at 95 %, test it, plot, make a video.
 CONFIG ?= configs/dqn-fast.yaml
 
 .PHONY: run test bench lint clean

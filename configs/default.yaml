@@ -1,4 +1,4 @@
-# `make run`: a SHORTENED training run, to see the whole pipeline train — 24 episodes of DDQN
+# The default job of docker/compose.yaml: a SHORTENED training run, to see the whole pipeline train — 24 episodes of DDQN
 # in throughput mode (the paper trains 1,000; see configs/ddqn.yaml and docs/training.md).
 # Two simulator processes of four environments each; one learning update per 4 env ticks.
 name: ddqn-short

@@ -1,10 +1,13 @@
-# `make run`: DQN in throughput mode that stops once a checkpoint validates at 90 %
-# (docs/training.md, The fast DQN setting). Provisional: configs/dqn-throughput.yaml plus the stop.
+# `make run`: the fastest DQN setting found on the 2-core development VM — throughput mode, a
+# shorter horizon (gamma 0.999) and a 3x learning rate — trained until a checkpoint validates at
+# 95 % (19 of 20); key by key against the paper in docs/training.md (The fast DQN setting).
 name: dqn-fast
 seed: 0
 policy: dqn
 message_log: false
 algorithm:
+  gamma: 0.999
+  learning_rate: 3.0e-4
   epsilon_decay_per_step: 4.0e-6
 episodes:
   count: 1000
@@ -16,4 +19,4 @@ sims:
 training:
   updates_per_env_tick: 0.25
   checkpoint_every_episodes: 10
-  stop_when: {validation_success: 0.9, validation_episodes: 20, training_success: 0.5}
+  stop_when: {validation_success: 0.95, validation_episodes: 20, training_success: 0.5}

@@ -1,6 +1,6 @@
 """`make run`: a first run that learns — train, stop at the target, test, plot, make a video.
 
-    python -m tether.first_run [--config configs/dqn-fast.yaml] [--test-episodes 200]
+    python -m tether.first_run [--config configs/dqn-fast.yaml] [--test-episodes 100]
                                [--run-dir D]
 
 Trains with the config (its ``training.stop_when`` ends the run at the first checkpoint that
@@ -81,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m tether.first_run",
                                      description=__doc__.splitlines()[0])
     parser.add_argument("--config", default="configs/dqn-fast.yaml")
-    parser.add_argument("--test-episodes", type=int, default=200)
+    parser.add_argument("--test-episodes", type=int, default=100)
     parser.add_argument("--run-dir", type=Path)
     args = parser.parse_args(argv)
     if args.test_episodes < 1:
