@@ -14,11 +14,12 @@ from __future__ import annotations
 import io
 import pickle
 from pathlib import Path
-from typing import Any
-
-import torch
+from typing import TYPE_CHECKING, Any
 
 from learner.atomic import write_atomically
+
+if TYPE_CHECKING:
+    import torch
 
 
 class CheckpointError(RuntimeError):
@@ -28,6 +29,8 @@ class CheckpointError(RuntimeError):
 def save_checkpoint(path: str | Path, payload: dict[str, Any]) -> None:
     """Write ``payload`` to ``path`` atomically. It is serialised in memory first, so a full
     disk surfaces as the file system's own error (learner.atomic.StorageError)."""
+    import torch  # here, not at the top: a learner that reads no checkpoint starts without it
+
     serialised = io.BytesIO()
     torch.save(payload, serialised)
     write_atomically(Path(path), lambda f: f.write(serialised.getbuffer()))
@@ -35,6 +38,8 @@ def save_checkpoint(path: str | Path, payload: dict[str, Any]) -> None:
 
 def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") -> dict[str, Any]:
     """Read a checkpoint written by ``save_checkpoint`` (tensors land on ``map_location``)."""
+    import torch
+
     path = Path(path)
     if not path.is_file():
         raise CheckpointError(f"{path}: no checkpoint file there")

@@ -7,14 +7,16 @@ seam narrow lets the same server run a scripted policy, evaluate a checkpoint or
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any, NamedTuple, Protocol
+from typing import TYPE_CHECKING, Any, NamedTuple, Protocol
 
 import numpy as np
 
-from learner.algorithms import Algorithm
 from learner.policies import Policy
 from learner.records import EpisodeRecord
 from protocol.messages import EnvStatus, Step
+
+if TYPE_CHECKING:  # torch, which a fixed policy's learner never imports (start-up)
+    from learner.algorithms import Algorithm
 
 
 def status_mask(*statuses: EnvStatus) -> np.ndarray:

@@ -1,4 +1,8 @@
-"""`tether learn`: one learner process for one run directory (see learner/run_dir.py)."""
+"""`tether learn`: one learner process for one run directory (see learner/run_dir.py).
+
+torch and the training modules are imported only by a learner that trains or evaluates a
+checkpoint: a fixed policy's learner starts without them (1.3 s of a 3 s start-up,
+bench/startup_bench.py)."""
 
 from __future__ import annotations
 
@@ -8,9 +12,6 @@ from collections import Counter
 from pathlib import Path
 from urllib.parse import urlsplit
 
-import torch
-
-from learner.algorithms import make_algorithm
 from learner.atomic import write_text_atomically
 from learner.config import ExperimentConfig, dump_config
 from learner.controller import Controller, GreedyPolicy, PolicyController
@@ -20,9 +21,6 @@ from learner.metrics import ProgressSink, Sinks, TensorBoardSink
 from learner.policies import BaselinePolicy, RandomPolicy
 from learner.provenance import provenance
 from learner.records import EventWriter, RecordWriter, read_records, summarize
-from learner.replay import ReplayBuffer
-from learner.replay_journal import ReplayJournal
-from learner.resume import RunCheckpointer, resume_run
 from learner.run_dir import (
     CONFIG_FILE,
     ENDPOINT_FILE,
@@ -34,19 +32,24 @@ from learner.run_dir import (
     prepare_run_dir,
 )
 from learner.server import LearnerServer
-from learner.trainer import TrainingController, load_trained
 from protocol.log import MessageLogWriter
 from protocol.schema import to_dict
 
 
 def make_controller(config: ExperimentConfig) -> Controller:
     """The fixed policy, the checkpoint to evaluate, or the algorithm to train."""
+    if config.policy == "baseline" and config.checkpoint is None:
+        return PolicyController(BaselinePolicy(config.action_max_cm_s))
+    if config.policy == "random" and config.checkpoint is None:
+        return PolicyController(RandomPolicy(config.action_max_cm_s, seed=config.seed))
+    import torch
+
+    from learner.algorithms import make_algorithm
+    from learner.replay import ReplayBuffer
+    from learner.trainer import TrainingController, load_trained
+
     if config.checkpoint is not None:
         return PolicyController(GreedyPolicy(load_trained(config.checkpoint, config.training.device)))
-    if config.policy == "baseline":
-        return PolicyController(BaselinePolicy(config.action_max_cm_s))
-    if config.policy == "random":
-        return PolicyController(RandomPolicy(config.action_max_cm_s, seed=config.seed))
     torch.set_num_threads(config.training.torch_threads)
     algorithm = make_algorithm(config.policy, config.algorithm, config.seed, config.training.device)
     space = algorithm.space
@@ -72,11 +75,14 @@ def learn(config: ExperimentConfig, run_dir: Path, *, resume: bool = False) -> d
     controller = make_controller(config)
     director = Director(config.episodes, config.seed)
     stats: Counter[str] = Counter()
-    trainer = controller if isinstance(controller, TrainingController) else None
+    trainer = None if isinstance(controller, PolicyController) else controller
     events = EventWriter(run_dir)
     events.write("started", resume=resume, provenance=origin)
     journal = checkpointer = None
     if trainer is not None:
+        from learner.replay_journal import ReplayJournal
+        from learner.resume import RunCheckpointer
+
         if config.training.checkpoint_replay:
             journal = ReplayJournal(run_dir / REPLAY_DIR, trainer.replay)
         checkpointer = RunCheckpointer(run_dir, every=config.training.checkpoint_every_episodes,
@@ -85,6 +91,8 @@ def learn(config: ExperimentConfig, run_dir: Path, *, resume: bool = False) -> d
                                        early_stop=_early_stop(config, run_dir, director, events))
     first = 0
     if resume:
+        from learner.resume import resume_run
+
         first = resume_run(run_dir, trainer=trainer, director=director, stats=stats,
                            journal=journal, events=events)
     server = LearnerServer(
@@ -129,7 +137,7 @@ def _sinks(config: ExperimentConfig, run_dir: Path, controller: Controller, firs
     sinks: list = [RecordWriter(run_dir, controller.record_fields)]
     if config.progress_bar:
         sinks.append(ProgressSink(config.episodes.count, done=first))
-    if isinstance(controller, TrainingController) and config.training.tensorboard:
+    if not isinstance(controller, PolicyController) and config.training.tensorboard:
         sinks.append(TensorBoardSink(run_dir, first_episode=first))
     return Sinks(sinks)
 
