@@ -108,7 +108,10 @@ def on_acting_rows(
     dtype: type[np.generic],
 ) -> list[np.ndarray]:
     """``decide`` called once on the acting rows of every request (one forward pass for all
-    simulators), its answer scattered back per request; rows not acting get zeros."""
+    simulators), its answer scattered back per request; rows not acting get zeros. One Step
+    whose rows all act (a paper-mode tick) is decided as it is, without gathering."""
+    if len(requests) == 1 and len(requests[0].acting) and requests[0].acting.all():
+        return [decide(requests[0].step.obs).astype(dtype, copy=False)]
     out = [np.zeros((len(r.step.obs), *shape), dtype=dtype) for r in requests]
     counts = [int(r.acting.sum()) for r in requests]
     if sum(counts):

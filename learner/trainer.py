@@ -156,16 +156,15 @@ class TrainingController:
         """Store the transitions that end in ``step``: envs that continued from ``pending``."""
         if pending is None:
             return
-        rows_now, rows_before = [], []
-        for env in np.flatnonzero(CONTINUING[step.status]):
-            rows_now.append(np.arange(starts[env], starts[env + 1]))
-            rows_before.append(np.arange(pending.starts[env], pending.starts[env + 1]))
-        if not rows_now:
+        env_of_row = np.repeat(np.arange(len(step.status)), step.robots)
+        now = CONTINUING[step.status][env_of_row].nonzero()[0]
+        if not len(now):
             return
-        now, before = np.concatenate(rows_now), np.concatenate(rows_before)
+        # A continuing env has the same robots at both ends: its row i is its row i before.
+        env_of_row = env_of_row[now]
+        before = now - starts[env_of_row] + pending.starts[env_of_row]
         valid = pending.alive[before] & step.alive[now]
-        now, before = now[valid], before[valid]
-        env_of_row = np.repeat(np.arange(len(step.status)), step.robots)[now]
+        now, before, env_of_row = now[valid], before[valid], env_of_row[valid]
         self.replay.add_batch(
             pending.obs[before],
             pending.actions[before],
