@@ -1,6 +1,7 @@
-"""One learner serving 1, 2 and 4 simulator processes: environment ticks per second.
+"""One learner serving 1, 2 and 4 simulator processes: environment ticks per second; and the
+whole pipeline against the simulator alone.
 
-    python -m bench.scaling_bench [--quick]
+    python -m bench.scaling_bench [--quick] [--baseline-tree DIR]
 
 Each simulator steps E environments of 4 robots; the learner holds the episodes until every
 simulator has joined, so all episodes run side by side and the longest episode's wall time is
@@ -10,17 +11,43 @@ Each K runs twice, with the learner answering all waiting Steps with one forward
 (``batch_steps``, the default) and one message at a time; ratios are against one simulator and
 against one-at-a-time, in the same run. On a machine with C cores, simulators beyond C - 1 can
 only share cores with the learner.
+
+End to end (``end_to_end``, first): the simulator alone at E = 64, 4 robots (robot-ticks per CPU
+second of ``VecEnv.apply``, bench.sim_bench), the evaluation `tether eval --policy baseline
+--robots 4 --envs 64 --episodes 256` as a user runs it (episodes x mean ticks x robots over its
+wall time, start-up included), their ratio, and paper-mode DQN and TD3 training ticks/s
+(bench.training_bench). Each figure is taken in a fresh process run in a source tree, so that
+``--baseline-tree`` (e.g. an older commit checked out with `git worktree add`) is measured the
+same way, alternating with this tree, in the same run; medians of the repeats.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import statistics
+import subprocess
+import sys
 import tempfile
+import time
 from pathlib import Path
 
 from learner.records import read_records
 from tether.launch import run_experiment
+
+EVAL_ARGS = ("--policy", "baseline", "--robots", "4", "--envs", "64", "--episodes", "256")
+"""The issue's end-to-end case: `tether eval` with these arguments."""
+EVAL_ROBOTS = 4
+FIGURES = {
+    "sim_alone": "simulator alone, E=64, robot-ticks/CPU s",
+    "eval": "tether eval end to end, robot-ticks/s",
+    "eval_vs_sim": "end to end / simulator alone",
+    "eval_2x32": "the same, 2 simulators x 32 envs",
+    "paper_dqn": "paper mode DQN, ticks/s",
+    "paper_td3": "paper mode TD3, ticks/s",
+}
+"""What ``end_to_end`` returns, and how the table names it."""
 
 LEARNERS = {
     "baseline": (None, {"policy": "baseline"}),
@@ -40,11 +67,85 @@ def ticks_per_s(config: str | None, overrides: dict, processes: int, envs: int, 
         return sum(r["ticks"] for r in records) / max(r["wall_s"] for r in records)
 
 
+def _in_tree(tree: Path, code: str) -> float:
+    """The number printed by Python ``code`` run in a fresh process in source tree ``tree``."""
+    done = subprocess.run([sys.executable, "-c", code], cwd=tree, check=True,
+                          capture_output=True, text=True)
+    return float(done.stdout.split()[-1])
+
+
+def _eval_rate(tree: Path, *extra: str) -> float:
+    """Robot-ticks per wall second of `tether eval` (EVAL_ARGS, then ``extra``) run in ``tree``,
+    start-up included."""
+    with tempfile.TemporaryDirectory(prefix="tether-bench-") as scratch:
+        started = time.perf_counter()
+        done = subprocess.run([sys.executable, "-m", "tether", "eval", *EVAL_ARGS, *extra,
+                               "--run-dir", str(Path(scratch) / "eval")], cwd=tree, check=True,
+                              capture_output=True, text=True)
+        wall = time.perf_counter() - started
+    summary = json.loads(done.stdout)
+    return summary["episodes"] * summary["mean_ticks"] * EVAL_ROBOTS / wall
+
+
+def _one_round(tree: Path, quick: bool) -> dict[str, float]:
+    robot_ticks, dqn_ticks, td3_ticks = (15_000, 600, 200) if quick else (50_000, 3000, 600)
+    figures = {
+        "sim_alone": _in_tree(tree, "from bench.sim_bench import throughput; "
+                                    f"print(throughput(64, 4, {robot_ticks}, 3)['cpu'])"),
+        "eval": _eval_rate(tree),
+        "eval_2x32": _eval_rate(tree, "--sims", "2", "--envs", "32"),
+    }
+    for name, ticks in (("dqn", dqn_ticks), ("td3", td3_ticks)):
+        figures[f"paper_{name}"] = _in_tree(
+            tree, f"from bench.training_bench import pipeline_ticks_per_s as rate; "
+                  f"print(rate({name!r}, {ticks}))")
+    figures["eval_vs_sim"] = figures["eval"] / figures["sim_alone"]
+    return figures
+
+
+def end_to_end(trees: dict[str, Path], quick: bool = False,
+               repeats: int = 3) -> dict[str, dict[str, float]]:
+    """``FIGURES`` for each named source tree: the median of ``repeats`` rounds, the trees taking
+    turns within each round so that they share the machine's load alike."""
+    rounds: dict[str, list[dict[str, float]]] = {name: [] for name in trees}
+    for _ in range(repeats):
+        for name, tree in trees.items():
+            rounds[name].append(_one_round(tree, quick))
+    return {name: {key: statistics.median(r[key] for r in runs) for key in FIGURES}
+            for name, runs in rounds.items()}
+
+
+def print_end_to_end(figures: dict[str, dict[str, float]]) -> None:
+    names = list(figures)
+    print(f"{'':40s}" + "".join(f" {name:>12s}" for name in names)
+          + (f" {names[0] + '/' + names[1]:>14s}" if len(names) == 2 else ""))
+    for key, label in FIGURES.items():
+        values = [figures[name][key] for name in names]
+        shown = "".join(f" {v:12.2f}" if key == "eval_vs_sim" else f" {v:12,.0f}" for v in values)
+        ratio = f" {values[0] / values[1]:14.2f}" if len(values) == 2 else ""
+        print(f"{label:40s}{shown}{ratio}", flush=True)
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="shorter episodes")
     parser.add_argument("--envs", type=int, default=4, help="environments per simulator")
+    parser.add_argument("--baseline-tree", type=Path, default=None,
+                        help="also measure the end-to-end figures in this source tree")
+    parser.add_argument("--end-to-end-only", action="store_true",
+                        help="skip the K-simulator table")
+    parser.add_argument("--repeats", type=int, default=None,
+                        help="rounds of the end-to-end figures (default 3, 1 with --quick)")
     args = parser.parse_args(argv)
+    trees = {"this tree": Path.cwd()}
+    if args.baseline_tree is not None:
+        trees["baseline"] = args.baseline_tree.resolve()
+    repeats = args.repeats or (1 if args.quick else 3)
+    print(f"tether end to end against the simulator alone, {os.cpu_count()} CPUs; medians of "
+          f"{repeats}")
+    print_end_to_end(end_to_end(trees, args.quick, repeats))
+    if args.end_to_end_only:
+        return
     ticks = 300 if args.quick else 1200
     print(f"tether scaling bench: 1 learner, K simulators x {args.envs} envs x 4 robots, "
           f"{ticks}-tick episodes, {os.cpu_count()} CPUs; env ticks/s")
