@@ -216,8 +216,12 @@ def _missing(draw, b):
     return b, "bad_field", f"{name} missing", True
 
 
+OPTIONAL_KEYS = {"versions", "version"}
+"""Keys of the handshake that a version-1 peer leaves out: not extra, when valid."""
+
+
 def _extra(draw, b):
-    name = draw(st.text(min_size=1, max_size=8).filter(lambda k: k not in b))
+    name = draw(st.text(min_size=1, max_size=8).filter(lambda k: k not in b and k not in OPTIONAL_KEYS))
     b[name] = draw(wire_ints)
     return b, "bad_field", f"extra key {name!r}", True
 
@@ -338,6 +342,20 @@ def _reset(draw, b):
     return b, "bad_field", f"resets[{i}]: {how}", True
 
 
+def _versions(draw, b):
+    """A handshake's protocol versions out of their bounds or of the wrong type."""
+    if b["type"] == "hello":
+        b["versions"] = draw(st.one_of(
+            st.just([]), st.lists(st.integers(1, 3), min_size=17, max_size=20),
+            st.lists(st.one_of(st.integers(-5, 0), st.integers(65536, 2**40), st.text(max_size=2),
+                               st.floats()), min_size=1, max_size=3),
+            wire_ints, st.text(max_size=3)))
+    else:
+        b["version"] = draw(st.one_of(st.integers(-(2**63), 0), st.integers(65536, 2**64 - 1),
+                                      st.floats(), st.text(max_size=3), st.none()))
+    return b, "bad_field", f"{b['type']}.version(s) out of bounds", True
+
+
 def _error_code(draw, b):
     b["code"] = draw(st.text(max_size=12).filter(lambda c: c not in ERROR_CODES))
     return b, "bad_field", "error.code unknown", True
@@ -392,7 +410,8 @@ for _kind in ("hello", "welcome", "error", "goodbye"):
     DEFECTS[_kind].append(_long_string)
 DEFECTS["step"] += [_array, _not_finite, _bool_byte, _step_values]
 DEFECTS["act"] += [_array, _reset, _wide_list]
-DEFECTS["welcome"].append(_world)
+DEFECTS["welcome"] += [_world, _versions]
+DEFECTS["hello"].append(_versions)
 DEFECTS["error"].append(_error_code)
 
 
