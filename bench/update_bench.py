@@ -5,7 +5,7 @@
 Prints, as medians:
   * ms per update of DQN and TD3 with the learners' FlatAdam, against torch's own
     ``Adam(fused=True)`` and plain Adam (TD3 timed over whole policy cycles, so the delayed actor
-    step is averaged in);
+    step is averaged in), and DQN's with ``hand_backward``;
   * where a DQN update's time goes: replay sample, TD target, forward + loss, backward (timed as
     forward + loss + backward less forward + loss), optimiser step; and the 4-robot ``act``
     (paper mode's per-tick acting) against the bare no-grad forward of the same 4 rows, its floor;
@@ -83,6 +83,8 @@ def bench_updates(name: str, replay: ReplayBuffer, calls: int, rounds: int) -> N
              "plain": make_algorithm(name, None, seed=0, device="cpu")}
     swap_adam(algos["torch fused"], fused=True)
     swap_adam(algos["plain"], fused=False)
+    if name == "dqn":
+        algos["hand"] = make_algorithm(name, {"hand_backward": True}, seed=0, device="cpu")
     cycle = getattr(algos["ours"].config, "policy_delay", 1)  # updates per timed call
     counter = iter(range(10**9))
 
@@ -96,9 +98,10 @@ def bench_updates(name: str, replay: ReplayBuffer, calls: int, rounds: int) -> N
         for _ in range(10):
             steps(algo)()
     result = alternate({k: steps(a) for k, a in algos.items()}, calls, rounds)
-    ours, fused, plain = (result[k] / cycle * 1e3 for k in ("ours", "torch fused", "plain"))
-    print(f"{name:5s} update  FlatAdam {ours:6.3f} ms   Adam(fused=True) {fused:6.3f} ms   "
-          f"Adam {plain:6.3f} ms")
+    ms = {k: v / cycle * 1e3 for k, v in result.items()}
+    print(f"{name:5s} update  FlatAdam {ms['ours']:6.3f} ms   Adam(fused=True) {ms['torch fused']:6.3f} ms"
+          f"   Adam {ms['plain']:6.3f} ms"
+          + (f"   FlatAdam, hand_backward {ms['hand']:6.3f} ms" if "hand" in ms else ""))
 
 
 def bench_dqn_parts(replay: ReplayBuffer, calls: int, rounds: int) -> None:

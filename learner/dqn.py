@@ -47,6 +47,11 @@ class DQNConfig(OffPolicySettings):
     early errors: returns approach -2/(1-γ) ≈ -67,000."""
     hidden_sizes: tuple[int, ...] = (64, 128)
     """Widths of the hidden layers, ReLU."""
+    hand_backward: bool = False
+    """Compute the loss's gradients by hand instead of by autograd: at the paper's sizes
+    autograd's bookkeeping costs more than the arithmetic, and the update takes about a quarter
+    less time (docs/performance.md). The same gradients up to rounding, so not the same run bit
+    for bit as autograd's."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -107,17 +112,45 @@ class DQN:
         """One learning step on a replay batch; every target_update_interval-th copies the net."""
         batch = batch.to(self.device)
         target = self.td_target(batch)
-        q = self.q(self.scale(batch.obs)).gather(1, batch.actions.unsqueeze(1)).squeeze(1)
         loss_fn = F.smooth_l1_loss if self.config.loss == "huber" else F.mse_loss
-        loss = loss_fn(q, target)
-
-        self.optimizer.zero_grad(set_to_none=True)
-        loss.backward()
+        if self.config.hand_backward:
+            q = self._gradients_by_hand(batch, target)
+            loss = loss_fn(q, target)
+        else:
+            q = self.q(self.scale(batch.obs)).gather(1, batch.actions.unsqueeze(1)).squeeze(1)
+            loss = loss_fn(q, target)
+            self.optimizer.zero_grad(set_to_none=True)
+            loss.backward()
         self.optimizer.step()
         self.learn_steps += 1
         if self.learn_steps % self.config.target_update_interval == 0:
             hard_update(self.q_target, self.q)
         return {"loss": loss.item(), "q_mean": q.mean().item(), "epsilon": self.exploration()}
+
+    @torch.no_grad()
+    def _gradients_by_hand(self, batch: Batch, target: torch.Tensor) -> torch.Tensor:
+        """Set the online network's gradients of the mean TD loss, by the chain rule through its
+        linear layers and ReLUs; returns Q(s, a) of the batch."""
+        layers = [m._parameters for m in self.q.net._modules.values() if m._parameters]
+        x, inputs = self.scale(batch.obs), []
+        for i, layer in enumerate(layers):
+            inputs.append(x)
+            x = torch.addmm(layer["bias"], x, layer["weight"].t())
+            if i < len(layers) - 1:
+                x = x.relu_()
+        actions = batch.actions.unsqueeze(1)
+        q = x.gather(1, actions).squeeze(1)
+        error = q - target
+        # d loss / d q: Huber's (β = 1) is the error clipped to ±1, the squared error's twice the
+        # error; over the batch mean. Only the taken action's value has a gradient.
+        d_q = error.clamp_(-1.0, 1.0) if self.config.loss == "huber" else error.mul_(2.0)
+        grad = torch.zeros_like(x).scatter_(1, actions, d_q.div_(len(q)).unsqueeze(1))
+        for i in reversed(range(len(layers))):
+            layers[i]["weight"].grad = grad.t().mm(inputs[i])
+            layers[i]["bias"].grad = grad.sum(0)
+            if i:  # through the layer, then the ReLU before it (its output > 0 where it passed)
+                grad = grad.mm(layers[i]["weight"]).mul_(inputs[i] > 0)
+        return q
 
     def state_dict(self) -> dict[str, Any]:
         """Networks, optimiser, learning steps and the acting rng: an exact resume point."""

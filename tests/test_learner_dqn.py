@@ -131,3 +131,24 @@ def test_config_loads_from_plain_data_and_refuses_unknown_keys():
                                     epsilon_start=1.0, epsilon_end=0.01,
                                     epsilon_decay_per_step=1e-6, target_update_interval=1000,
                                     replay_capacity=1_000_000, hidden_sizes=(64, 128))
+
+
+@pytest.mark.parametrize("loss", ["huber", "mse"])
+def test_hand_backward_takes_autograds_steps_up_to_rounding(loss):
+    settings = {"loss": loss, "hidden_sizes": [16, 8], "learning_rate": 1e-3}
+    auto = make_algorithm("dqn", settings, seed=3, device="cpu")
+    hand = make_algorithm("dqn", settings | {"hand_backward": True}, seed=3, device="cpu")
+    rng = torch.Generator().manual_seed(0)
+    for _ in range(20):
+        obs = torch.randn(64, 31, generator=rng) * 3  # errors both inside and beyond Huber's ±1
+        batch = Batch(obs, torch.randint(0, 9, (64,), generator=rng),
+                      torch.randn(64, generator=rng) * 5, obs.roll(1, 0),
+                      torch.rand(64, generator=rng) < 0.2, torch.zeros(64, dtype=torch.bool))
+        infos = [algo.update(batch) for algo in (auto, hand)]
+        assert infos[0]["loss"] == pytest.approx(infos[1]["loss"], rel=1e-5)
+    moved = False
+    for a, b, start in zip(auto.q.parameters(), hand.q.parameters(), auto.q_target.parameters(),
+                           strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-6)
+        moved = moved or not torch.equal(a, start)
+    assert moved  # 20 steps of 1e-3 moved the weights away from their start (the target copy)
