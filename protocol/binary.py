@@ -24,7 +24,7 @@ import numpy as np
 
 from protocol.arrays import DTYPES, ArrayError, describe, pack_array
 from protocol.errors import MAX_ENVS, MAX_SEQ, ProtocolError
-from protocol.messages import OBS_SIZE, Act, EnvStatus, Step, filler
+from protocol.messages import OBS_SIZE, PROTOCOL_VERSIONS, Act, EnvStatus, Step, filler
 from protocol.world import MAX_ROBOTS_PER_ENV, EpisodeSpec
 
 VERSION = 2
@@ -114,7 +114,8 @@ def decode(data: bytes) -> Step | Act:
         raise ProtocolError("malformed", f"message: {len(data)} bytes, shorter than a header")
     version, kind = struct.unpack_from("<HH", data)
     if version != VERSION:
-        raise ProtocolError("version", f"version: protocol {version}, this side speaks 1, 2 "
+        spoken = ", ".join(map(str, PROTOCOL_VERSIONS))
+        raise ProtocolError("version", f"version: protocol {version}, this side speaks {spoken} "
                             "(version 1 frames are msgpack maps)")
     if kind == STEP_KIND:
         return _decode_step(data)
@@ -132,7 +133,7 @@ def _decode_step(data: bytes) -> Step:
     if len(data) != where.size:
         raise ProtocolError("malformed", f"step: {len(data)} bytes, its header's sizes (E {envs}, "
                             f"R {rows}, K {obstacles}, W {walls}) make {where.size}")
-    (_, n_floats, floats_at), (_, n_ints, ints_at), (_, _, status_at), (_, _, flags_at) = where.sections
+    (_, _, floats_at), (_, _, ints_at), (_, _, status_at), (_, _, flags_at) = where.sections
     try:
         sums = check_envs(data[status_at:flags_at], data[ints_at:status_at], envs)
         if sums != (rows, obstacles, walls):
