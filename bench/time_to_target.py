@@ -1,6 +1,7 @@
 """Wall-clock time to 90 % validation success, open arena, 4 robots, per method and mode.
 
     python -m bench.time_to_target [--methods ddqn td3 ...] [--modes throughput paper]
+                                   [--seeds 3] [--steadiness-episodes 300]
                                    [--budget-min 30] [--validation-episodes 20] [--out FILE]
 
 Each method trains through `tether run` (real processes, loopback TCP) with its paper-mode
@@ -15,6 +16,14 @@ say how far the run got. The time to target is when that checkpoint was written
 (events.jsonl), counted from the start of `tether run`; validation runs after training, so it
 takes no time from it. The baseline of the same run is the fixed controller on the same
 validation seeds; the ratio is paper-mode time over throughput-mode time per method.
+
+One run says little about a learner, so each method and mode trains with seeds 0..N-1 (the
+config's `seed` overridden), one after the other, and the figures are the median and range over
+them; a seed that does not reach the target counts as slower than every seed that does.
+
+With --steadiness-episodes K, a run that reached the target is resumed (`tether run --resume`)
+until K episodes past that first checkpoint, and every checkpoint after it is validated the same
+way: steadiness is the share of them at >= 90 %, which says whether the first success lasted.
 """
 
 from __future__ import annotations
@@ -23,6 +32,7 @@ import argparse
 import json
 import os
 import signal
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -72,15 +82,23 @@ def window_rates(records: list[dict[str, Any]]) -> list[float | None]:
             for i in range(len(successes))]
 
 
-def train(config: str, every: int, budget_s: float, run_dir: Path, log: Path) -> Training:
+def train(config: str, every: int, budget_s: float, run_dir: Path, log: Path,
+          seed: int) -> Training:
     """Run `tether run` until the budget, the trigger plus MARGIN checkpoints, or its end."""
-    sets = {"progress_bar": "false", "message_log": "false", "training.tensorboard": "false",
-            "training.device": '"cpu"', "training.checkpoint_every_episodes": str(every)}
+    sets = {"seed": str(seed), "progress_bar": "false", "message_log": "false",
+            "training.tensorboard": "false", "training.device": '"cpu"',
+            "training.checkpoint_every_episodes": str(every)}
     argv = [sys.executable, "-m", "tether", "run", "--config", config, "--run-dir", str(run_dir)]
     for key, value in sets.items():
         argv += ["--set", f"{key}={value}"]
+    return supervise(argv, budget_s, run_dir, log, every)
+
+
+def supervise(argv: list[str], budget_s: float, run_dir: Path, log: Path,
+              every: int | None) -> Training:
+    """Run ``argv`` until the budget or its end, or (``every`` given) the trigger's margin."""
     start = time.time()
-    with log.open("w") as stderr:
+    with log.open("a") as stderr:
         process = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=stderr, stderr=stderr,
                                    start_new_session=True)
     stopped_by = "budget"
@@ -88,7 +106,7 @@ def train(config: str, every: int, budget_s: float, run_dir: Path, log: Path) ->
         if process.poll() is not None:
             stopped_by = "end of run" if process.returncode == 0 else f"exit {process.returncode}"
             break
-        if trigger_passed(run_dir, every):
+        if every is not None and trigger_passed(run_dir, every):
             stopped_by = "training window ≥ 90 %"
             break
         time.sleep(POLL_S)
@@ -150,24 +168,95 @@ def first_validated(training: Training, episodes: int) -> dict[str, Any]:
     return {"reached": False, "tried": tried}
 
 
+def steadiness(training: Training, after: int, span: int, episodes: int,
+                log: Path) -> dict[str, Any]:
+    """Resume the run to ``span`` episodes past checkpoint ``after`` and validate every
+    checkpoint after it; the share at TARGET says whether the first success lasted."""
+    argv = [sys.executable, "-m", "tether", "run", "--resume", str(training.run_dir),
+            "--set", f"episodes.count={after + span}"]
+    print(f"  steadiness: resuming to episode {after + span}", flush=True)
+    extended = supervise(argv, float("inf"), training.run_dir, log, every=None)
+    trained = load_config(training.run_dir / "config.yaml")
+    rates = {}
+    for count in sorted(c for c in checkpoints(training.run_dir) if after < c <= after + span):
+        checkpoint = training.run_dir / CHECKPOINT_DIR / f"episode-{count:05d}.pt"
+        rates[count] = validate(checkpoint, trained, episodes)["success_rate"]
+    return {"after": after, "episodes": span, "stopped_by": extended.stopped_by,
+            **steady_share(rates)}
+
+
+def checkpoints(run_dir: Path) -> list[int]:
+    """Episodes held by each model checkpoint in the run directory."""
+    return [int(path.stem.removeprefix("episode-"))
+            for path in (run_dir / CHECKPOINT_DIR).glob("episode-*.pt")]
+
+
+def steady_share(rates: dict[int, float]) -> dict[str, Any]:
+    """How many of the validated checkpoints (episodes -> success rate) are at TARGET."""
+    at_target = sum(rate >= TARGET for rate in rates.values())
+    return {"checkpoints": len(rates), "at_target": at_target,
+            "share": at_target / len(rates) if rates else None,
+            "validation": {str(count): rate for count, rate in rates.items()}}
+
+
+def seed_summary(results: list[dict[str, Any]]) -> dict[str, Any]:
+    """Median and range over one method and mode's seeds; a seed that did not reach the
+    target counts as slower than any that did (infinite), so the median is None when at most
+    half reached it."""
+    def spread(key: str) -> dict[str, float | None]:
+        values = sorted(r[key] if r["reached"] else float("inf") for r in results)
+        finite = [v for v in values if v != float("inf")]
+        median = statistics.median(values)
+        return {"median": None if median == float("inf") else median,
+                "min": finite[0] if finite else None,
+                "max": None if values[-1] == float("inf") else values[-1]}
+
+    shares = [r["steadiness"]["share"] for r in results
+              if r.get("steadiness") and r["steadiness"]["share"] is not None]
+    return {"method": results[0]["method"], "mode": results[0]["mode"],
+            "seeds": [r["seed"] for r in results],
+            "reached": sum(r["reached"] for r in results),
+            **{key: spread(key) for key in ("minutes", "episodes", "env_ticks")},
+            "steadiness": statistics.median(shares) if shares else None}
+
+
 def baseline_validation(episodes: int) -> float:
     summary = evaluate({"policy": "baseline", "episodes.count": episodes, "episodes.robots": 4,
                         "episodes.scenario": "open", "episodes.seed_stream": "validation"})
     return summary["success_rate"]
 
 
-def measure(method: str, mode: str, budget_s: float, episodes: int, scratch: Path) -> dict:
+def measure(method: str, mode: str, seed: int, budget_s: float, episodes: int,
+            steady_episodes: int, scratch: Path) -> dict:
     config = config_path(method, mode)
     every = CHECKPOINT_EVERY[mode]
-    run_dir = scratch / f"{method}-{mode}"
-    print(f"{method} {mode}: training ({config}, budget {budget_s / 60:.0f} min)", flush=True)
-    training = train(config, every, budget_s, run_dir, scratch / f"{method}-{mode}.log")
+    name = f"{method}-{mode}-seed{seed}"
+    log = scratch / f"{name}.log"
+    print(f"{method} {mode} seed {seed}: training ({config}, budget {budget_s / 60:.0f} min)",
+          flush=True)
+    training = train(config, every, budget_s, scratch / name, log, seed)
     print(f"  stopped by {training.stopped_by} after {training.seconds / 60:.1f} min, "
           f"{len(training.records)} episodes", flush=True)
-    return {"method": method, "mode": mode, "config": config, "budget_min": budget_s / 60,
-            "trained_min": round(training.seconds / 60, 1), "stopped_by": training.stopped_by,
-            "episodes_trained": len(training.records), "checkpoint_every": every,
-            **first_validated(training, episodes)}
+    result = {"method": method, "mode": mode, "seed": seed, "config": config,
+              "budget_min": budget_s / 60, "trained_min": round(training.seconds / 60, 1),
+              "stopped_by": training.stopped_by, "episodes_trained": len(training.records),
+              "checkpoint_every": every, **first_validated(training, episodes)}
+    if steady_episodes and result["reached"]:
+        result["steadiness"] = steadiness(training, result["episodes"], steady_episodes,
+                                          episodes, log)
+        print(f"  steadiness: {result['steadiness']['at_target']} of "
+              f"{result['steadiness']['checkpoints']} later checkpoints at {TARGET:.0%}",
+              flush=True)
+    return result
+
+
+def _span(spread: dict[str, float | None], unit: str = "") -> str:
+    """'median (min-max)'; '-' for a median not reached, '>' for a maximum not reached."""
+    def number(value: float | None) -> str:
+        return "-" if value is None else f"{value:,.1f}" if unit == "min" else f"{value:,.0f}"
+
+    high = "not reached" if spread["max"] is None else number(spread["max"])
+    return f"{number(spread['median'])} ({number(spread['min'])}-{high})"
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -177,34 +266,55 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--modes", nargs="+", default=["throughput"],
                         choices=["throughput", "paper"])
     parser.add_argument("--budget-min", type=float, default=30.0, help="training wall-clock cap")
+    parser.add_argument("--seeds", type=int, default=3,
+                        help="training seeds 0..N-1 per method and mode (default 3)")
+    parser.add_argument("--steadiness-episodes", type=int, default=0, metavar="K",
+                        help="resume each run that reached the target to K episodes past it "
+                             "and validate every later checkpoint (0: off)")
     parser.add_argument("--validation-episodes", type=int, default=20)
     parser.add_argument("--out", type=Path, help="also write the results here as JSON")
-    parser.add_argument("--quick", action="store_true", help="a 2-minute budget")
+    parser.add_argument("--quick", action="store_true", help="a 2-minute budget, one seed")
     args = parser.parse_args(argv)
+    if args.seeds < 1 or args.steadiness_episodes < 0:
+        parser.error("--seeds must be at least 1 and --steadiness-episodes at least 0")
     budget_s = 120.0 if args.quick else args.budget_min * 60
+    seeds = range(1 if args.quick else args.seeds)
     print(f"tether time to {TARGET:.0%} validation success: open arena, 4 robots, "
           f"{args.validation_episodes} validation episodes a checkpoint")
     baseline = baseline_validation(args.validation_episodes)
     print(f"baseline (fixed controller) on the same validation seeds: {baseline:.0%}")
     with tempfile.TemporaryDirectory(prefix="tether-ttt-") as scratch:
-        results = [measure(method, mode, budget_s, args.validation_episodes, Path(scratch))
-                   for method in args.methods for mode in args.modes]
-    print(f"\n{'method':6s} {'mode':10s} {'reached':>8s} {'minutes':>8s} {'episodes':>9s} "
-          f"{'env ticks':>10s} {'stopped by':>24s}")
+        results = [measure(method, mode, seed, budget_s, args.validation_episodes,
+                           args.steadiness_episodes, Path(scratch))
+                   for method in args.methods for mode in args.modes for seed in seeds]
+    print(f"\n{'method':6s} {'mode':10s} {'seed':>4s} {'reached':>8s} {'minutes':>8s} "
+          f"{'episodes':>9s} {'env ticks':>10s} {'steady':>7s} {'stopped by':>24s}")
     for r in results:
         reached = "yes" if r["reached"] else "no"
         minutes = f"{r['minutes']:.1f}" if r["reached"] else f"> {r['trained_min']:.0f}"
         episodes = r["episodes"] if r["reached"] else r["episodes_trained"]
         ticks = f"{r['env_ticks']:,}" if r["reached"] else "-"
-        print(f"{r['method']:6s} {r['mode']:10s} {reached:>8s} {minutes:>8s} {episodes:>9} "
-              f"{ticks:>10s} {r['stopped_by']:>24s}")
-    by_mode = {(r["method"], r["mode"]): r for r in results if r["reached"]}
+        share = r.get("steadiness", {}).get("share")
+        steady = "-" if share is None else f"{share:.0%}"
+        print(f"{r['method']:6s} {r['mode']:10s} {r['seed']:4d} {reached:>8s} {minutes:>8s} "
+              f"{episodes:>9} {ticks:>10s} {steady:>7s} {r['stopped_by']:>24s}")
+    summaries = [seed_summary([r for r in results if (r["method"], r["mode"]) == (m, mode)])
+                 for m in args.methods for mode in args.modes]
+    print(f"\nmedian (range) over seeds {seeds.start}..{seeds.stop - 1}:")
+    for s in summaries:
+        steady = "" if s["steadiness"] is None else f", steadiness {s['steadiness']:.0%}"
+        print(f"{s['method']:6s} {s['mode']:10s} reached {s['reached']}/{len(s['seeds'])}: "
+              f"{_span(s['minutes'], 'min')} min, {_span(s['episodes'])} episodes, "
+              f"{_span(s['env_ticks'])} env ticks{steady}")
+    medians = {(s["method"], s["mode"]): s["minutes"]["median"] for s in summaries}
     for method in args.methods:
-        if (method, "paper") in by_mode and (method, "throughput") in by_mode:
-            ratio = by_mode[method, "paper"]["minutes"] / by_mode[method, "throughput"]["minutes"]
-            print(f"{method}: paper mode takes {ratio:.2f}x the time of throughput mode")
+        paper, throughput = medians.get((method, "paper")), medians.get((method, "throughput"))
+        if paper is not None and throughput is not None:
+            print(f"{method}: paper mode takes {paper / throughput:.2f}x the time of "
+                  "throughput mode (medians)")
     if args.out:
         args.out.write_text(json.dumps({"baseline_validation": baseline, "target": TARGET,
+                                        "seeds": list(seeds), "summary": summaries,
                                         "results": results}, indent=2) + "\n")
 
 

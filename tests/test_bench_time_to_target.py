@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from bench import time_to_target
 from bench.time_to_target import MARGIN, WINDOW, trigger_passed, window_rates
 
@@ -51,3 +53,62 @@ def test_validation_starts_where_the_window_reached_half_and_stops_at_the_target
     never = time_to_target.first_validated(
         time_to_target.Training(tmp_path, 320.0, "budget", records([False] * 50), written), 20)
     assert validated == ["episode-00050.pt"] and never["reached"] and never["episodes"] == 50
+
+
+def test_steadiness_is_the_share_of_later_checkpoints_at_the_target_within_the_span(
+        tmp_path, monkeypatch):
+    (tmp_path / "config.yaml").write_text("policy: ddqn\n")
+    (tmp_path / "checkpoints").mkdir()
+    for count in range(10, 80, 10):
+        (tmp_path / "checkpoints" / f"episode-{count:05d}.pt").write_bytes(b"")
+    scores = {"episode-00030.pt": 0.9, "episode-00040.pt": 0.85, "episode-00050.pt": 1.0,
+              "episode-00060.pt": 0.2, "episode-00070.pt": 1.0}
+    validated, resumed = [], []
+
+    def fake_validate(checkpoint, trained, episodes):
+        validated.append(checkpoint.name)
+        return {"success_rate": scores[checkpoint.name]}
+
+    def fake_supervise(argv, budget_s, run_dir, log, every):
+        resumed.append(argv[argv.index("--set") + 1])
+        return time_to_target.Training(run_dir, 1.0, "end of run", [])
+
+    monkeypatch.setattr(time_to_target, "validate", fake_validate)
+    monkeypatch.setattr(time_to_target, "supervise", fake_supervise)
+    training = time_to_target.Training(tmp_path, 320.0, "budget", [], {})
+    steady = time_to_target.steadiness(training, after=20, span=40, episodes=20,
+                                       log=tmp_path / "log")
+    assert resumed == ["episodes.count=60"]
+    # 30..60 are after 20 and within 40 episodes of it; 0.9 counts as reaching the target.
+    assert validated == ["episode-00030.pt", "episode-00040.pt", "episode-00050.pt",
+                         "episode-00060.pt"]
+    assert steady["checkpoints"] == 4 and steady["at_target"] == 2 and steady["share"] == 0.5
+    assert time_to_target.steady_share({})["share"] is None
+
+
+def test_seed_figures_are_the_median_and_range_with_a_miss_slower_than_any_success():
+    def run(seed, minutes):
+        if minutes is None:
+            return {"method": "dqn", "mode": "throughput", "seed": seed, "reached": False}
+        return {"method": "dqn", "mode": "throughput", "seed": seed, "reached": True,
+                "minutes": minutes, "episodes": int(minutes * 20),
+                "env_ticks": int(minutes * 90_000)}
+
+    summary = time_to_target.seed_summary([run(0, 9.0), run(1, 4.0), run(2, 6.0)])
+    assert summary["reached"] == 3 and summary["seeds"] == [0, 1, 2]
+    assert summary["minutes"] == {"median": 6.0, "min": 4.0, "max": 9.0}
+    assert summary["env_ticks"]["median"] == 540_000
+
+    one_missed = time_to_target.seed_summary([run(0, 9.0), run(1, None), run(2, 6.0)])
+    assert one_missed["reached"] == 2
+    assert one_missed["minutes"] == {"median": 9.0, "min": 6.0, "max": None}
+    two_missed = time_to_target.seed_summary([run(0, None), run(1, None), run(2, 6.0)])
+    assert two_missed["minutes"] == {"median": None, "min": 6.0, "max": None}
+
+
+def test_bad_seed_counts_are_refused_in_one_line(capsys):
+    for argv in (["--seeds", "0"], ["--steadiness-episodes", "-1"]):
+        with pytest.raises(SystemExit) as stop:
+            time_to_target.main(argv)
+        assert stop.value.code == 2
+        assert "--seeds must be at least 1" in capsys.readouterr().err.splitlines()[-1]
