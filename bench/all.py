@@ -1,4 +1,14 @@
-"""`make bench`: every benchmark, one after the other, each printing its figures and ratios.
+"""`make bench`: every benchmark, one after the other, each printing its figures and ratios, and
+at the end one table of the throughput targets.
+
+    python -m bench.all [--quick]
+
+The table gives each target, the figure reached, a baseline measured in the same run and their
+ratio: the end-to-end and paper-mode figures against the commit before the throughput work
+(``bench.startup_bench.BASELINE``, checked out in a temporary git worktree and measured taking
+turns with this tree), the end-to-end rate also against the simulator alone, the protocol's
+overhead over a bare ZeroMQ echo of the same frames against version 1's, and the start-up
+against the baseline commit's. ``--quick`` prints the table alone, from shorter measurements.
 
 The time-to-target bench runs its default, the throughput target's own case (DDQN in throughput
 mode, a 30-minute budget); every method in both modes is `python -m bench.time_to_target
@@ -7,6 +17,8 @@ mode, a 30-minute budget); every method in both modes is `python -m bench.time_t
 from __future__ import annotations
 
 import sys
+import time
+from dataclasses import dataclass
 
 from bench import (
     checkpoint_bench,
@@ -14,6 +26,7 @@ from bench import (
     protocol_bench,
     scaling_bench,
     sim_bench,
+    startup_bench,
     tick_profile,
     time_to_target,
     training_bench,
@@ -24,14 +37,71 @@ FUZZ_SHORT = ["--messages", "5000"]
 """The fuzz bench's short form; `python -m bench.fuzz_bench` alone sends 100,000."""
 
 
+@dataclass(frozen=True)
+class Row:
+    """One target of the table: ``reached`` against ``baseline``, which ``against`` names."""
+
+    target: str
+    reached: float
+    baseline: float
+    against: str
+    met: bool | None  # None: the issue sets no figure (start-up)
+    unit: str
+
+
+def target_rows(quick: bool) -> list[Row]:
+    """Measure every target's figure and its baseline in this run."""
+    with startup_bench.worktree(startup_bench.BASELINE) as before:
+        trees = {"now": startup_bench.ROOT, "before": before}
+        ends = scaling_bench.end_to_end(trees, quick, repeats=1 if quick else 3)
+        starts = startup_bench.startup_figures(trees, runs=2 if quick else 7)
+    trips = protocol_bench.round_trip_figures(quick)
+    now, old = ends["now"], ends["before"]
+    rows = [
+        Row("end to end, E=64: >= 150,000 robot-ticks/s", now["eval"], old["eval"],
+            "before", now["eval"] >= 150_000, "robot-ticks/s"),
+        Row("end to end >= 0.7x the simulator alone", now["eval"], now["sim_alone"],
+            "simulator alone", now["eval"] >= 0.7 * now["sim_alone"], "robot-ticks/s"),
+    ]
+    for envs, limit in ((1, 30), (64, 60)):
+        us = trips[envs]
+        rows.append(Row(f"protocol overhead over bare echo, E={envs}: <= {limit} µs",
+                        us["v2 overhead"], us["v1 overhead"], "protocol v1", us["v2 overhead"] <= limit,
+                        "µs"))
+    for name, floor in (("dqn", 1000), ("td3", 150)):
+        key = f"paper_{name}"
+        rows.append(Row(f"paper mode {name.upper()}: >= {floor:,} ticks/s", now[key], old[key],
+                        "before", now[key] >= floor, "ticks/s"))
+    first = "first episode"
+    rows.append(Row("start-up: tether eval to its first episode", starts["now"][first],
+                    starts["before"][first], "before", None, "s"))
+    return rows
+
+
+def print_table(rows: list[Row]) -> None:
+    print(f"{'target':48s} {'reached':>12s} {'baseline':>12s} {'(which)':>16s} {'ratio':>6s} "
+          f"{'met':>4s}")
+    for row in rows:
+        digits = 2 if row.unit == "s" else 1 if row.unit == "µs" else 0
+        met = "—" if row.met is None else "yes" if row.met else "no"
+        print(f"{row.target:48s} {row.reached:12,.{digits}f} {row.baseline:12,.{digits}f} "
+              f"{row.against:>16s} {row.reached / row.baseline:6.2f} {met:>4s}")
+
+
 def main() -> None:
-    quick = ["--quick"] if "--quick" in sys.argv[1:] else []
-    for bench, args in ((sim_bench, quick), (protocol_bench, quick), (update_bench, quick),
-                        (training_bench, quick), (tick_profile, quick), (scaling_bench, quick),
-                        (checkpoint_bench, quick), (fuzz_bench, [*FUZZ_SHORT, *quick]),
-                        (time_to_target, quick)):
-        print(f"\n== {bench.__name__} ==", flush=True)
-        bench.main(args)
+    quick = "--quick" in sys.argv[1:]
+    started = time.monotonic()
+    if not quick:
+        for bench, args in ((sim_bench, []), (protocol_bench, []), (update_bench, []),
+                            (startup_bench, []), (training_bench, []), (tick_profile, []),
+                            (scaling_bench, []), (checkpoint_bench, []), (fuzz_bench, FUZZ_SHORT),
+                            (time_to_target, [])):
+            print(f"\n== {bench.__name__} ==", flush=True)
+            bench.main(args)
+    print(f"\n== targets (baseline = {startup_bench.BASELINE}, measured in this run"
+          f"{', quick' if quick else ''}) ==", flush=True)
+    print_table(target_rows(quick))
+    print(f"bench.all{' --quick' if quick else ''}: {(time.monotonic() - started) / 60:.1f} min")
 
 
 if __name__ == "__main__":

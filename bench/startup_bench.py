@@ -13,8 +13,8 @@ its phases from the run's own events, t = 0 when the command starts:
   * exit: the command's end, the episode and the shutdown included;
 and, apart, each process's imports alone (``python -c "import ..."``, the interpreter's own start
 included). With ``--baseline REV`` the same runs at REV too, from a git worktree in a temporary
-directory with this interpreter, alternating with this tree's, printed side by side with the ratio.
-Medians.
+directory run with this interpreter (Python puts the working directory first on the path),
+alternating with this tree's, printed side by side with the ratio. Medians.
 """
 
 from __future__ import annotations
@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
-import os
 import statistics
 import subprocess
 import sys
@@ -45,8 +44,8 @@ def eval_phases(tree: Path) -> dict[str, float]:
     with tempfile.TemporaryDirectory(prefix="tether-startup-") as scratch:
         run_dir = Path(scratch) / "eval"
         start = time.time()
-        subprocess.run([sys.executable, *EVAL, "--run-dir", str(run_dir)], cwd=tree, env=_env(tree),
-                       check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        subprocess.run([sys.executable, *EVAL, "--run-dir", str(run_dir)], cwd=tree, check=True,
+                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         end = time.time()
         events = {e["event"]: e["time"] for e in map(json.loads, (run_dir / "events.jsonl").open())}
         episode = json.loads((run_dir / "episodes.jsonl").read_text().splitlines()[0])
@@ -57,7 +56,7 @@ def eval_phases(tree: Path) -> dict[str, float]:
 
 def import_s(tree: Path, statement: str) -> float:
     start = time.perf_counter()
-    subprocess.run([sys.executable, "-c", statement], cwd=tree, env=_env(tree), check=True)
+    subprocess.run([sys.executable, "-c", statement], cwd=tree, check=True)
     return time.perf_counter() - start
 
 
@@ -66,11 +65,6 @@ def measure(tree: Path) -> dict[str, float]:
     figures = eval_phases(tree)
     figures |= {f"import {name}": import_s(tree, stmt) for name, stmt in IMPORTS.items()}
     return figures
-
-
-def _env(tree: Path) -> dict[str, str]:
-    """The tree's packages first on the path: a worktree is run with this checkout's interpreter."""
-    return {**os.environ, "PYTHONPATH": str(tree)}
 
 
 @contextlib.contextmanager
@@ -87,17 +81,13 @@ def worktree(rev: str) -> Iterator[Path]:
                            check=False, capture_output=True)
 
 
-def startup_figures(runs: int, baseline: str | None = BASELINE) -> dict[str, dict[str, float]]:
-    """Median seconds of every figure for this tree ("now") and, given a commit, for it
-    ("before"), their runs alternating so that the machine's drift hits both alike."""
-    trees = {"now": ROOT}
-    with contextlib.ExitStack() as stack:
-        if baseline is not None:
-            trees["before"] = stack.enter_context(worktree(baseline))
-        samples: dict[str, list[dict[str, float]]] = {name: [] for name in trees}
-        for _ in range(runs):
-            for name, tree in trees.items():
-                samples[name].append(measure(tree))
+def startup_figures(trees: dict[str, Path], runs: int) -> dict[str, dict[str, float]]:
+    """Median seconds of every figure for each named source tree, the trees taking turns in
+    each of ``runs`` rounds so that the machine's drift hits them alike."""
+    samples: dict[str, list[dict[str, float]]] = {name: [] for name in trees}
+    for _ in range(runs):
+        for name, tree in trees.items():
+            samples[name].append(measure(tree))
     return {name: {key: statistics.median(s[key] for s in runs_of) for key in runs_of[0]}
             for name, runs_of in samples.items()}
 
@@ -110,7 +100,11 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     baseline = None if args.baseline == "none" else args.baseline
     runs = 3 if args.quick else 7
-    result = startup_figures(runs, baseline)
+    with contextlib.ExitStack() as stack:
+        trees = {"now": ROOT}
+        if baseline is not None:
+            trees["before"] = stack.enter_context(worktree(baseline))
+        result = startup_figures(trees, runs)
     print(f"tether start-up: `tether eval --policy baseline --robots 4 --episodes 1`, seconds from "
           f"its start, medians of {runs}" + (f"; before = {baseline}" if baseline else ""))
     print(f"{'phase':24s} {'now':>7s}" + (f" {'before':>7s} {'now/before':>11s}" if baseline else ""))
