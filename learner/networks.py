@@ -87,31 +87,45 @@ class FlatAdam(torch.optim.Adam):
     group, no closure and no hooks, and every parameter needs a gradient at every step.
     """
 
+    ALIGN = 16
+    """Each parameter starts on a multiple of 16 elements (64 bytes of float32), as a tensor of
+    its own does; the zeros between them stay zero. A TD3 critic whose weights were one float
+    off that took 6 % longer forward and backward."""
+
     def __init__(self, params, lr: float) -> None:
         super().__init__(params, lr=lr)
         if len(self.param_groups) != 1:
             raise ValueError("FlatAdam takes one parameter group")
         self._params: list[torch.Tensor] = self.param_groups[0]["params"]
-        sizes = [p.numel() for p in self._params]
+        self._starts, end = [], 0
+        for p in self._params:
+            self._starts.append(end)
+            end = -(-(end + p.numel()) // self.ALIGN) * self.ALIGN
+        self._flat = torch.zeros(end)
+        # the zeros after each parameter, for gathering the gradients into the flat layout
+        self._gaps = [torch.zeros(stop - start - p.numel()) for p, start, stop
+                      in zip(self._params, self._starts, [*self._starts[1:], end], strict=True)]
         with torch.no_grad():
-            self._flat = torch.cat([p.detach().reshape(-1) for p in self._params])
-            for p, view in zip(self._params, self._flat.split(sizes), strict=True):
-                p.set_(view.view_as(p))
-        self._grad = torch.empty_like(self._flat)
+            for p, view in zip(self._params, self._views(self._flat), strict=True):
+                view.copy_(p)
+                p.set_(view)
+        self._grad = torch.zeros_like(self._flat)
         self._denom = torch.empty_like(self._flat)
         self._exp_avg = torch.zeros_like(self._flat)
         self._exp_avg_sq = torch.zeros_like(self._flat)
         self._steps = torch.zeros(len(self._params))  # torch's per-parameter float32 "step"
-        self._sizes = sizes
         self._point_state()
+
+    def _views(self, flat: torch.Tensor) -> list[torch.Tensor]:
+        """Each parameter's part of a flat tensor, in its shape."""
+        return [flat[start:start + p.numel()].view_as(p)
+                for p, start in zip(self._params, self._starts, strict=True)]
 
     def _point_state(self) -> None:
         """Make each parameter's Adam state views of the flat moments and steps."""
-        moments = zip(self._exp_avg.split(self._sizes), self._exp_avg_sq.split(self._sizes),
-                      strict=True)
+        moments = zip(self._views(self._exp_avg), self._views(self._exp_avg_sq), strict=True)
         for i, (p, (exp_avg, exp_avg_sq)) in enumerate(zip(self._params, moments, strict=True)):
-            self.state[p] = {"step": self._steps[i], "exp_avg": exp_avg.view_as(p),
-                             "exp_avg_sq": exp_avg_sq.view_as(p)}
+            self.state[p] = {"step": self._steps[i], "exp_avg": exp_avg, "exp_avg_sq": exp_avg_sq}
 
     @torch.no_grad()
     def step(self, closure=None):  # noqa: ANN001, ANN201 - torch's signature
@@ -120,7 +134,8 @@ class FlatAdam(torch.optim.Adam):
         grads = [p.grad for p in self._params]
         if any(g is None for g in grads):
             raise ValueError("FlatAdam.step needs a gradient for every parameter")
-        torch.cat([g.reshape(-1) for g in grads], out=self._grad)
+        torch.cat([part for g, gap in zip(grads, self._gaps, strict=True)
+                   for part in (g.reshape(-1), gap)], out=self._grad)
         self._steps.add_(1)
         t = self._steps[0].item()
         group = self.param_groups[0]
@@ -158,7 +173,8 @@ class FlatAdam(torch.optim.Adam):
             if not torch.all(self._steps == self._steps[0]):
                 raise ValueError("not a state of this Adam: its parameters took different step counts")
             for name, flat in (("exp_avg", self._exp_avg), ("exp_avg_sq", self._exp_avg_sq)):
-                torch.cat([self.state[p][name].reshape(-1) for p in self._params], out=flat)
+                for p, view in zip(self._params, self._views(flat), strict=True):
+                    view.copy_(self.state[p][name])
         self._point_state()
 
     def register_step_pre_hook(self, hook):  # noqa: ANN001, ANN201

@@ -55,6 +55,7 @@ def test_flat_adam_steps_as_torch_adam_and_resumes_from_torch_adam_state():
     assert_close_state(net, opts["ours"], twin, opts["stock"], rtol=1e-5, atol=1e-6)
     flat_storage = opts["ours"]._flat.untyped_storage().data_ptr()
     assert all(p.untyped_storage().data_ptr() == flat_storage for p in net.parameters())
+    assert all(p.storage_offset() % FlatAdam.ALIGN == 0 for p in net.parameters())
 
 
 def test_flat_adam_is_deterministic_and_its_state_resumes_bit_for_bit():
