@@ -85,7 +85,8 @@ def test_a_version_2_and_a_version_1_simulator_train_in_one_run(learner_process,
     assert versions == {"sim-new": {2}, "sim-old": {1}}
 
     report = json.loads(tether("replay", "verify", str(run_dir / "messages.tlog")).stdout)
-    assert report["ok"] and report["simulators"] == 2, report
+    assert report["ok"] and report["simulators"] == 3, report  # the refused peer: no Steps
+    assert report["steps_compared"] >= sum(r["ticks"] + 1 for r in records)  # and idle Steps
     assert json.loads(tether("replay", "verify", str(sim_log)).stdout)["ok"]
 
 
