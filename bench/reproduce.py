@@ -27,7 +27,6 @@ from tether.launch import run_experiment
 
 IGNORED = {"wall_s"}
 """Fields that measure the machine, not the run."""
-SHOWN = ("return_mean", "loss", "success", "ticks")
 
 
 def read_csv(path: Path) -> list[dict[str, str]]:
@@ -95,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
     old = next((r for r in committed if int(r["episode"]) == episode), {})
     new = next((r for r in rerun if int(r["episode"]) == episode), {})
     print(f"episode {episode} differs first, in {', '.join(fields)}:")
-    for field in (f for f in SHOWN if f in fields):
+    for field in fields:
         print(f"  {field}: committed {old.get(field)}, this run {new.get(field)}")
     return 1
 
