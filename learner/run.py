@@ -1,8 +1,8 @@
 """`tether learn`: one learner process for one run directory (see learner/run_dir.py).
 
 torch and the training modules are imported only by a learner that trains or evaluates a
-checkpoint: a fixed policy's learner starts without them (1.3 s of a 3 s start-up,
-bench/startup_bench.py)."""
+checkpoint: a fixed policy's learner starts without them (1.5 s of the 2.3 s a baseline eval
+took to its first Step, bench/startup_bench.py)."""
 
 from __future__ import annotations
 
