@@ -3,7 +3,7 @@
     python -m bench.update_bench [--quick]
 
 Prints, as medians:
-  * ms per update of DQN and TD3 with the learners' FlatAdam, against torch's own
+  * ms per update of DQN and TD3 with the learners' FusedAdam, against torch's own
     ``Adam(fused=True)`` and plain Adam (TD3 timed over whole policy cycles, so the delayed actor
     step is averaged in), and DQN's with ``hand_backward``;
   * where a DQN update's time goes: replay sample, TD target, forward + loss, backward (timed as
@@ -99,9 +99,9 @@ def bench_updates(name: str, replay: ReplayBuffer, calls: int, rounds: int) -> N
             steps(algo)()
     result = alternate({k: steps(a) for k, a in algos.items()}, calls, rounds)
     ms = {k: v / cycle * 1e3 for k, v in result.items()}
-    print(f"{name:5s} update  FlatAdam {ms['ours']:6.3f} ms   Adam(fused=True) {ms['torch fused']:6.3f} ms"
+    print(f"{name:5s} update  FusedAdam {ms['ours']:6.3f} ms   Adam(fused=True) {ms['torch fused']:6.3f} ms"
           f"   Adam {ms['plain']:6.3f} ms"
-          + (f"   FlatAdam, hand_backward {ms['hand']:6.3f} ms" if "hand" in ms else ""))
+          + (f"   FusedAdam, hand_backward {ms['hand']:6.3f} ms" if "hand" in ms else ""))
 
 
 def bench_dqn_parts(replay: ReplayBuffer, calls: int, rounds: int) -> None:

@@ -1,12 +1,12 @@
-"""The networks' optimiser: FlatAdam must step as torch's Adam does, deterministically, and
-resume from its own or torch's Adam state."""
+"""The networks' optimiser: FusedAdam must step as torch's ``Adam(fused=True)`` does, bit for
+bit, and resume from its own or torch's Adam state."""
 
 import copy
 
 import pytest
 import torch
 
-from learner.networks import FlatAdam, QNetwork
+from learner.networks import FusedAdam, QNetwork
 
 
 def twin_nets():
@@ -39,32 +39,29 @@ def assert_close_state(net, opt, twin, twin_opt, **tolerance):
             torch.testing.assert_close(ours["state"][i][key], value, **tolerance)
 
 
-def test_flat_adam_steps_as_torch_adam_and_resumes_from_torch_adam_state():
+def test_fused_adam_steps_as_torch_adam_bit_for_bit_and_resumes_from_its_state():
     net, twin = twin_nets()
-    opts = {"ours": FlatAdam(net.parameters(), 1e-3),
+    opts = {"ours": FusedAdam(net.parameters(), 1e-3),
             "stock": torch.optim.Adam(twin.parameters(), lr=1e-3, fused=True)}
     pairs = [(net, opts["ours"]), (twin, opts["stock"])]
 
     def resume(step):
-        if step == 10:  # a fresh FlatAdam from torch's own state (an older checkpoint's)
-            opts["ours"] = FlatAdam(net.parameters(), 1e-3)
+        if step == 10:  # a fresh FusedAdam from torch's own state (an older checkpoint's)
+            opts["ours"] = FusedAdam(net.parameters(), 1e-3)
             opts["ours"].load_state_dict(copy.deepcopy(opts["stock"].state_dict()))
             pairs[0] = (net, opts["ours"])
 
     train(pairs, 30, resume)
-    assert_close_state(net, opts["ours"], twin, opts["stock"], rtol=1e-5, atol=1e-6)
-    flat_storage = opts["ours"]._flat.untyped_storage().data_ptr()
-    assert all(p.untyped_storage().data_ptr() == flat_storage for p in net.parameters())
-    assert all(p.storage_offset() % FlatAdam.ALIGN == 0 for p in net.parameters())
+    assert_close_state(net, opts["ours"], twin, opts["stock"], rtol=0, atol=0)
 
 
-def test_flat_adam_is_deterministic_and_its_state_resumes_bit_for_bit():
+def test_fused_adam_is_deterministic_and_its_state_resumes_bit_for_bit():
     net, twin = twin_nets()
-    opt, twin_opt = FlatAdam(net.parameters(), 1e-3), FlatAdam(twin.parameters(), 1e-3)
+    opt, twin_opt = FusedAdam(net.parameters(), 1e-3), FusedAdam(twin.parameters(), 1e-3)
     train([(net, opt), (twin, twin_opt)], 5)
     saved_net, saved_opt = copy.deepcopy(net.state_dict()), copy.deepcopy(opt.state_dict())
     train([(net, opt)], 7)
-    twin.load_state_dict(saved_net)  # in place: the parameters stay views of the flat buffer
+    twin.load_state_dict(saved_net)
     twin_opt.load_state_dict(saved_opt)
     train([(twin, twin_opt)], 7)
     assert_close_state(net, opt, twin, twin_opt, rtol=0, atol=0)
@@ -73,13 +70,14 @@ def test_flat_adam_is_deterministic_and_its_state_resumes_bit_for_bit():
     assert all(p.grad is None for p in net.parameters())
 
 
-def test_flat_adam_refuses_what_it_cannot_step_or_load():
-    net, _ = twin_nets()
-    opt = FlatAdam(net.parameters(), 1e-3)
-    with pytest.raises(ValueError, match="a gradient for every parameter"):
-        opt.step()
-    state = opt.state_dict()
-    state["state"] = {i: {"step": torch.tensor(float(i)), "exp_avg": torch.zeros_like(p),
-                          "exp_avg_sq": torch.zeros_like(p)} for i, p in enumerate(net.parameters())}
-    with pytest.raises(ValueError, match="different step counts"):
-        opt.load_state_dict(state)
+def test_a_parameter_without_a_gradient_steps_as_torch_does_and_hooks_are_refused():
+    net, twin = twin_nets()
+    ours, stock = FusedAdam(net.parameters(), 1e-3), torch.optim.Adam(twin.parameters(), 1e-3,
+                                                                        fused=True)
+    train([(net, ours), (twin, stock)], 3)
+    for model, optimizer in ((net, ours), (twin, stock)):
+        next(model.parameters()).grad = None  # a frozen first layer's weight, say
+        optimizer.step()
+    assert_close_state(net, ours, twin, stock, rtol=0, atol=0)
+    with pytest.raises(NotImplementedError, match="no hooks"):
+        ours.register_step_pre_hook(lambda *_: None)
