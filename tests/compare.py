@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -25,3 +26,19 @@ def assert_identical(a: Any, b: Any, where: str = "") -> None:
             f"{where}: {a.dtype} {tuple(a.shape)} vs {b.dtype} {tuple(b.shape)}, or values differ")
     else:
         assert a == b, f"{where}: {a!r} vs {b!r}"
+
+
+RUN_SPECIFIC = ("stats", "provenance")
+"""Checkpoint keys that say how a run went, not what it learned: the server's message counts
+(a resume says Hello again, fuzzing adds messages) and provenance (a commit may land between
+two runs compared)."""
+
+
+def assert_same_checkpoint(a_path: Path, b_path: Path) -> None:
+    """Two checkpoint files hold the same training state, bit for bit."""
+    from learner.checkpoint import load_checkpoint
+
+    a, b = load_checkpoint(a_path), load_checkpoint(b_path)
+    for key in RUN_SPECIFIC:
+        a.pop(key, None), b.pop(key, None)
+    assert_identical(a, b, where=a_path.name)

@@ -19,13 +19,12 @@ import zmq
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from learner.checkpoint import load_checkpoint
 from learner.records import read_records
 from protocol.codec import TRANSPORT_LIMIT_BYTES, ProtocolError, decode, encode
 from protocol.messages import Act, Error, Goodbye, Hello, Message, Welcome
 from protocol.world import EpisodeSpec, WorldSettings
 from sim_server.vec_env import VecEnv
-from tests.compare import assert_identical
+from tests.compare import assert_same_checkpoint
 from tests.conftest import ROOT
 from tests.fake_learner import FakeLearner
 from tests.fuzz_strategies import (
@@ -178,9 +177,7 @@ def assert_same_training(straight: Path, fuzzed: Path) -> None:
     names = sorted(path.name for path in (straight / "checkpoints").glob("*.pt"))
     assert names and names == sorted(path.name for path in (fuzzed / "checkpoints").glob("*.pt"))
     for name in names:
-        a, b = (load_checkpoint(run / "checkpoints" / name) for run in (straight, fuzzed))
-        a.pop("stats", None), b.pop("stats", None)  # the server's message counts: fuzzing adds
-        assert_identical(a, b, where=name)
+        assert_same_checkpoint(straight / "checkpoints" / name, fuzzed / "checkpoints" / name)
     chunks = straight / "checkpoints" / "replay"
     for chunk in chunks.iterdir() if chunks.is_dir() else ():
         assert chunk.read_bytes() == (fuzzed / "checkpoints" / "replay" / chunk.name).read_bytes()

@@ -20,7 +20,7 @@ from learner.director import Director
 from learner.records import read_records
 from learner.replay import Batch, ReplayBuffer
 from learner.replay_journal import ReplayJournal
-from tests.compare import assert_identical
+from tests.compare import assert_same_checkpoint
 from tests.conftest import ROOT, tether, wait_for_file
 
 TINY = ["--set", "world.max_ticks=60", "--set", "episodes.robots=2", "--set", "episodes.count=4",
@@ -101,9 +101,8 @@ def test_k_episodes_then_sigkill_then_resume_equals_2k_episodes_bit_for_bit(tmp_
     tether("run", "--resume", str(resumed))
 
     for name in ("episode-00002.pt", "episode-00004.pt", "resume.pt"):
-        a, b = (load_checkpoint(run / "checkpoints" / name) for run in (straight, resumed))
-        a.pop("stats", None), b.pop("stats", None)  # message counts differ: a resume says Hello
-        assert_identical(a, b, where=name)  # weights, optimisers, rngs, counters, replay chunks
+        # weights, optimisers, rngs, counters, replay chunks
+        assert_same_checkpoint(*(run / "checkpoints" / name for run in (straight, resumed)))
     for chunk in (straight / "checkpoints" / "replay").iterdir():
         assert chunk.read_bytes() == (resumed / "checkpoints" / "replay" / chunk.name).read_bytes()
     records = [[{k: v for k, v in r.items() if k != "wall_s"} for r in read_records(run)]
