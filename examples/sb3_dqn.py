@@ -10,7 +10,8 @@ env: when a world ends, all of its slots are done together, so it takes the rese
 not batched. Failures are refused: SB3 cannot leave a failed robot's slot out of its replay.
 
 --total-steps counts vector steps (one tick of every world); the hyperparameters follow the
-learner's DQN (docs/task.md, The learners) where SB3 has the same knob, and are not tuned further. At
+learner's DQN (docs/task.md, The learners) where SB3 has the same knob; --gamma and --learning-rate
+give configs/dqn-fast.yaml's shorter horizon and larger step (0.999, 3e-4). At
 the end the greedy policy is tested on the first --eval-episodes seeds of the test stream and one line is
 printed:   result: success_rate=... episodes=... wall_s=...
 """
@@ -110,12 +111,15 @@ def main() -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--eval-episodes", type=int, default=20)
     p.add_argument("--eval-max-ticks", type=int, default=4500)
+    p.add_argument("--gamma", type=float, default=0.99997, help="the paper's; dqn-fast: 0.999")
+    p.add_argument("--learning-rate", type=float, default=1e-4, help="the paper's; dqn-fast: 3e-4")
     args = p.parse_args()
     torch.set_num_threads(1)
     started = time.monotonic()
     env = SB3Robots(args.worlds, args.seed, robots=args.robots, max_ticks=args.max_ticks)
-    model = DQN("MlpPolicy", env, learning_rate=1e-4, buffer_size=1_000_000, batch_size=100,
-                gamma=0.99997, learning_starts=1000, train_freq=(1, "step"), gradient_steps=2,
+    model = DQN("MlpPolicy", env, learning_rate=args.learning_rate, buffer_size=1_000_000,
+                batch_size=100, gamma=args.gamma, learning_starts=1000, train_freq=(1, "step"),
+                gradient_steps=2,
                 target_update_interval=1000 * env.num_envs // 2, exploration_fraction=0.5,
                 exploration_final_eps=0.01, policy_kwargs={"net_arch": [64, 128]},
                 seed=args.seed, device="cpu")
