@@ -146,6 +146,9 @@ def test_hand_backward_takes_autograds_steps_up_to_rounding(loss):
                       torch.rand(64, generator=rng) < 0.2, torch.zeros(64, dtype=torch.bool))
         infos = [algo.update(batch) for algo in (auto, hand)]
         assert infos[0]["loss"] == pytest.approx(infos[1]["loss"], rel=1e-5)
+        # The gradients themselves: Adam's step is blind to a constant factor in them.
+        for a, b in zip(auto.q.parameters(), hand.q.parameters(), strict=True):
+            torch.testing.assert_close(a.grad, b.grad, rtol=1e-4, atol=1e-7)
     moved = False
     for a, b, start in zip(auto.q.parameters(), hand.q.parameters(), auto.q_target.parameters(),
                            strict=True):
