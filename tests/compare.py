@@ -8,6 +8,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from learner.checkpoint import load_checkpoint
+
 
 def assert_identical(a: Any, b: Any, where: str = "") -> None:
     """Fail with the first key path at which ``a`` and ``b`` differ, bit for bit."""
@@ -36,8 +38,6 @@ two runs compared)."""
 
 def assert_same_checkpoint(a_path: Path, b_path: Path) -> None:
     """Two checkpoint files hold the same training state, bit for bit."""
-    from learner.checkpoint import load_checkpoint
-
     a, b = load_checkpoint(a_path), load_checkpoint(b_path)
     for key in RUN_SPECIFIC:
         a.pop(key, None), b.pop(key, None)
