@@ -30,6 +30,7 @@ from bench import (
     tick_profile,
     time_to_target,
     training_bench,
+    trees,
     update_bench,
 )
 
@@ -51,10 +52,10 @@ class Row:
 
 def target_rows(quick: bool) -> list[Row]:
     """Measure every target's figure and its baseline in this run."""
-    with startup_bench.worktree(startup_bench.BASELINE) as before:
-        trees = {"now": startup_bench.ROOT, "before": before}
-        ends = scaling_bench.end_to_end(trees, quick, repeats=1 if quick else 3)
-        starts = startup_bench.startup_figures(trees, runs=2 if quick else 7)
+    with trees.worktree(startup_bench.BASELINE) as before:
+        sources = {"now": trees.ROOT, "before": before}
+        ends = scaling_bench.end_to_end(sources, quick, repeats=1 if quick else 3)
+        starts = startup_bench.startup_figures(sources, runs=2 if quick else 7)
     trips = protocol_bench.round_trip_figures(quick)
     now, old = ends["now"], ends["before"]
     rows = [

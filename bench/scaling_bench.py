@@ -26,13 +26,14 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import statistics
 import subprocess
 import sys
 import tempfile
 import time
+from functools import partial
 from pathlib import Path
 
+from bench.trees import medians_in_turns
 from learner.records import read_records
 from tether.launch import run_experiment
 
@@ -107,12 +108,7 @@ def end_to_end(trees: dict[str, Path], quick: bool = False,
                repeats: int = 3) -> dict[str, dict[str, float]]:
     """``FIGURES`` for each named source tree: the median of ``repeats`` rounds, the trees taking
     turns within each round so that they share the machine's load alike."""
-    rounds: dict[str, list[dict[str, float]]] = {name: [] for name in trees}
-    for _ in range(repeats):
-        for name, tree in trees.items():
-            rounds[name].append(_one_round(tree, quick))
-    return {name: {key: statistics.median(r[key] for r in runs) for key in FIGURES}
-            for name, runs in rounds.items()}
+    return medians_in_turns(trees, partial(_one_round, quick=quick), repeats)
 
 
 def print_end_to_end(figures: dict[str, dict[str, float]]) -> None:

@@ -22,15 +22,14 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
-import statistics
 import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+from bench.trees import ROOT, medians_in_turns, worktree
+
 BASELINE = "0bb5200"
 """The commit before the start-up work (torch imported by every learner)."""
 EVAL = ["-m", "tether", "eval", "--policy", "baseline", "--robots", "4", "--episodes", "1"]
@@ -67,29 +66,9 @@ def measure(tree: Path) -> dict[str, float]:
     return figures
 
 
-@contextlib.contextmanager
-def worktree(rev: str) -> Iterator[Path]:
-    """REV checked out in a temporary git worktree, removed afterwards."""
-    with tempfile.TemporaryDirectory(prefix="tether-baseline-") as scratch:
-        path = Path(scratch) / "tree"
-        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(path), rev],
-                       check=True, capture_output=True)
-        try:
-            yield path
-        finally:
-            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(path)],
-                           check=False, capture_output=True)
-
-
 def startup_figures(trees: dict[str, Path], runs: int) -> dict[str, dict[str, float]]:
-    """Median seconds of every figure for each named source tree, the trees taking turns in
-    each of ``runs`` rounds so that the machine's drift hits them alike."""
-    samples: dict[str, list[dict[str, float]]] = {name: [] for name in trees}
-    for _ in range(runs):
-        for name, tree in trees.items():
-            samples[name].append(measure(tree))
-    return {name: {key: statistics.median(s[key] for s in runs_of) for key in runs_of[0]}
-            for name, runs_of in samples.items()}
+    """Median seconds of every figure for each named source tree, the trees taking turns."""
+    return medians_in_turns(trees, measure, runs)
 
 
 def main(argv: list[str] | None = None) -> None:
