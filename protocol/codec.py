@@ -256,27 +256,25 @@ def _str(value: Any, name: str) -> str:
 # --- arrays --------------------------------------------------------------------------------
 
 
-def _step_fields(
-    wire: Mapping[str, Any], arrays: Mapping[str, Any]
-) -> Iterator[tuple[str, ArrayField, int | None]]:
+def _step_fields(wire: Mapping[str, Any]) -> Iterator[tuple[str, ArrayField, int | None]]:
     """A Step's array fields in wire order, each with the rows it must have (None: any).
 
     The one place that knows how a Step's shapes hang together, for both directions: before
     the caller takes the next field, it has checked this one's wire map in ``wire`` (the frame's
-    body) and its array in ``arrays``. The status array gives the number of envs E, and the
-    per-env counts, once their values are checked, give the rows of the per-robot, obstacle and
-    wall arrays. (A generator, not a callback: resuming one costs a third of a call.)
+    body). The status array gives the number of envs E, and the per-env counts, once their
+    values are checked, give the rows of the per-robot, obstacle and wall arrays. (A
+    generator, not a callback: resuming one costs a third of a call.)
     """
     yield "status", _STATUS, None
     envs = len(wire["status"]["data"])
     for name, field in _ENV_FIELDS:
         yield name, field, envs
-    rows = _check_env_values(wire, arrays)
+    rows = _check_env_values(wire)
     for name, field, count in _ROW_FIELDS:
         yield name, field, rows[count]
 
 
-def _check_env_values(wire: Mapping[str, Any], arrays: Mapping[str, Any]) -> dict[str, int]:
+def _check_env_values(wire: Mapping[str, Any]) -> dict[str, int]:
     """Check status and count values (version 2's checks of the same bytes, in the same
     words); return each count array's sum (the rows it announces)."""
     status = wire["status"]["data"]
@@ -291,7 +289,7 @@ def _check_env_values(wire: Mapping[str, Any], arrays: Mapping[str, Any]) -> dic
 def _encode_step(msg: Step) -> dict[str, Any]:
     body = {"v": MAP_VERSION, "type": "step", "seq": _int(msg.seq, "step.seq", 0, MAX_SEQ)}
     arrays = vars(msg)
-    for name, field, rows in _step_fields(body, arrays):
+    for name, field, rows in _step_fields(body):
         body[name] = field.pack(arrays[name], rows)
     return body
 
@@ -300,7 +298,7 @@ def _decode_step(body: dict) -> Step:
     _check_keys(body, _KEYS[Step], "step")
     seq = _int(body["seq"], "step.seq", 0, MAX_SEQ)
     arrays = {"seq": seq}
-    for name, field, rows in _step_fields(body, arrays):
+    for name, field, rows in _step_fields(body):
         arrays[name] = field.unpack(body[name], rows)
     return _STEP(arrays)
 
