@@ -8,7 +8,10 @@ ratio: the end-to-end and paper-mode figures against the commit before the throu
 (``bench.startup_bench.BASELINE``, checked out in a temporary git worktree and measured taking
 turns with this tree), the end-to-end rate also against the simulator alone, the protocol's
 overhead over a bare ZeroMQ echo of the same frames against version 1's, and the start-up
-against the baseline commit's. ``--quick`` prints the table alone, from shorter measurements.
+against the baseline commit's. The full run takes them from the benches that print them (the
+scaling bench given the baseline worktree, the start-up bench, the protocol bench's round trips)
+rather than measuring them a second time; ``--quick`` prints the table alone, from shorter
+measurements.
 
 The time-to-target bench runs its default, the throughput target's own case (DDQN in throughput
 mode, a 30-minute budget); every method in both modes is `python -m bench.time_to_target
@@ -50,13 +53,36 @@ class Row:
     unit: str
 
 
-def target_rows(quick: bool) -> list[Row]:
-    """Measure every target's figure and its baseline in this run."""
+Figures = tuple[dict[str, dict[str, float]], dict[str, dict[str, float]], dict[int, dict[str, float]]]
+"""The table's measurements: end to end (``scaling_bench.end_to_end``), start-up
+(``startup_bench.startup_figures``) and round trips (``protocol_bench.round_trip_figures``)."""
+
+
+def every_bench() -> Figures:
+    """Run every benchmark in full; the table's figures are those the three benches printed."""
+    printed = {}
+    with trees.worktree(startup_bench.BASELINE) as before:
+        for bench, args in ((sim_bench, []), (protocol_bench, []), (update_bench, []),
+                            (startup_bench, []), (training_bench, []), (tick_profile, []),
+                            (scaling_bench, ["--baseline-tree", str(before)]),
+                            (checkpoint_bench, []), (fuzz_bench, FUZZ_SHORT), (time_to_target, [])):
+            print(f"\n== {bench.__name__} ==", flush=True)
+            printed[bench] = bench.main(args)
+    return printed[scaling_bench], printed[startup_bench], printed[protocol_bench]
+
+
+def quick_figures() -> Figures:
+    """The table's figures alone, from shorter measurements."""
     with trees.worktree(startup_bench.BASELINE) as before:
         sources = {"now": trees.ROOT, "before": before}
-        ends = scaling_bench.end_to_end(sources, quick, repeats=1 if quick else 3)
-        starts = startup_bench.startup_figures(sources, runs=2 if quick else 7)
-    trips = protocol_bench.round_trip_figures(quick)
+        ends = scaling_bench.end_to_end(sources, quick=True, repeats=1)
+        starts = startup_bench.startup_figures(sources, runs=2)
+    return ends, starts, protocol_bench.round_trip_figures(quick=True)
+
+
+def target_rows(ends: dict[str, dict[str, float]], starts: dict[str, dict[str, float]],
+                trips: dict[int, dict[str, float]]) -> list[Row]:
+    """Every target's figure against its baseline."""
     now, old = ends["now"], ends["before"]
     rows = [
         Row("end to end, E=64: >= 150,000 robot-ticks/s", now["eval"], old["eval"],
@@ -92,16 +118,10 @@ def print_table(rows: list[Row]) -> None:
 def main() -> None:
     quick = "--quick" in sys.argv[1:]
     started = time.monotonic()
-    if not quick:
-        for bench, args in ((sim_bench, []), (protocol_bench, []), (update_bench, []),
-                            (startup_bench, []), (training_bench, []), (tick_profile, []),
-                            (scaling_bench, []), (checkpoint_bench, []), (fuzz_bench, FUZZ_SHORT),
-                            (time_to_target, [])):
-            print(f"\n== {bench.__name__} ==", flush=True)
-            bench.main(args)
+    figures = quick_figures() if quick else every_bench()
     print(f"\n== targets (baseline = {startup_bench.BASELINE}, measured in this run"
           f"{', quick' if quick else ''}) ==", flush=True)
-    print_table(target_rows(quick))
+    print_table(target_rows(*figures))
     print(f"bench.all{' --quick' if quick else ''}: {(time.monotonic() - started) / 60:.1f} min")
 
 

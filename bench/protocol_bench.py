@@ -306,7 +306,8 @@ def bench_floor(envs: int, calls: int, rounds: int) -> dict[str, float]:
 # --- report --------------------------------------------------------------------------------
 
 
-def main(argv: list[str] | None = None) -> None:
+def main(argv: list[str] | None = None) -> dict[int, dict[str, float]]:
+    """Print (a)-(f); return (c) (``round_trip_figures``), for bench.all."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="10x fewer calls, 3 rounds")
     args = parser.parse_args(argv)
@@ -331,7 +332,8 @@ def main(argv: list[str] | None = None) -> None:
     print(f"(b) message log, µs per write of the {len(encode(make_step(1)))} B Step frame: "
           f"{log_us[8]:.2f} (flush every 8, the default), {log_us[1]:.2f} (flush every write)")
     print("(c) round trip, DEALER -> ROUTER (another process), tcp loopback, blocking receives")
-    _print_round_trips(round_trip_figures(args.quick))
+    trips = round_trip_figures(args.quick)
+    _print_round_trips(trips)
     print("(d) floor of version 1's format, no checks: msgpack alone, and frames built/read unchecked")
     print(f"{'envs':>5} {'Step B':>7} {'packb':>7} {'unpackb':>8} {'floor enc':>9} {'floor dec':>9}")
     for envs in ENV_COUNTS:
@@ -340,6 +342,7 @@ def main(argv: list[str] | None = None) -> None:
               f"{us['floor enc']:>9.1f} {us['floor dec']:>9.1f}")
     print("(f) round trip as (c), the sockets polled as sim_server/client.py and learner/server.py do")
     _print_round_trips(_with_overheads(bench_zmq(2000 // scale, rounds, polled=True)))
+    return trips
 
 
 def _print_round_trips(figures: dict[int, dict[str, float]]) -> None:

@@ -33,7 +33,7 @@ import time
 from functools import partial
 from pathlib import Path
 
-from bench.trees import medians_in_turns
+from bench.trees import ROOT, medians_in_turns
 from learner.records import read_records
 from tether.launch import run_experiment
 
@@ -122,7 +122,8 @@ def print_end_to_end(figures: dict[str, dict[str, float]]) -> None:
         print(f"{label:40s}{shown}{ratio}", flush=True)
 
 
-def main(argv: list[str] | None = None) -> None:
+def main(argv: list[str] | None = None) -> dict[str, dict[str, float]]:
+    """Print both tables; return the end-to-end figures (``end_to_end``), for bench.all."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="shorter episodes")
     parser.add_argument("--envs", type=int, default=4, help="environments per simulator")
@@ -133,15 +134,16 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--repeats", type=int, default=None,
                         help="rounds of the end-to-end figures (default 3, 1 with --quick)")
     args = parser.parse_args(argv)
-    trees = {"this tree": Path.cwd()}
+    trees = {"now": ROOT}
     if args.baseline_tree is not None:
-        trees["baseline"] = args.baseline_tree.resolve()
+        trees["before"] = args.baseline_tree.resolve()
     repeats = args.repeats or (1 if args.quick else 3)
     print(f"tether end to end against the simulator alone, {os.cpu_count()} CPUs; medians of "
           f"{repeats}")
-    print_end_to_end(end_to_end(trees, args.quick, repeats))
+    figures = end_to_end(trees, args.quick, repeats)
+    print_end_to_end(figures)
     if args.end_to_end_only:
-        return
+        return figures
     ticks = 300 if args.quick else 1200
     print(f"tether scaling bench: 1 learner, K simulators x {args.envs} envs x 4 robots, "
           f"{ticks}-tick episodes, {os.cpu_count()} CPUs; env ticks/s")
@@ -155,6 +157,7 @@ def main(argv: list[str] | None = None) -> None:
             single = single or batched
             print(f"{name:11s} {processes:2d} {batched:8.0f} {one:11.0f} {batched / one:12.2f} "
                   f"{batched / single:7.2f}", flush=True)
+    return figures
 
 
 if __name__ == "__main__":

@@ -71,7 +71,8 @@ def startup_figures(trees: dict[str, Path], runs: int) -> dict[str, dict[str, fl
     return medians_in_turns(trees, measure, runs)
 
 
-def main(argv: list[str] | None = None) -> None:
+def main(argv: list[str] | None = None) -> dict[str, dict[str, float]]:
+    """Print the phases; return them (``startup_figures``), for bench.all."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="3 runs each instead of 7")
     parser.add_argument("--baseline", default=BASELINE,
@@ -93,6 +94,7 @@ def main(argv: list[str] | None = None) -> None:
             before = result["before"][key]
             line += f" {before:7.2f} {now / before:11.2f}"
         print(line)
+    return result
 
 
 if __name__ == "__main__":
