@@ -1,5 +1,6 @@
-"""`make bench`: every benchmark, one after the other, each printing its figures and ratios, and
-at the end one table of the throughput targets.
+"""`make bench`: every benchmark in turn, then one table of the throughput targets.
+
+Each benchmark prints its own figures and ratios, one after the other.
 
     python -m bench.all [--quick]
 
@@ -19,7 +20,7 @@ mode, a 30-minute budget); every method in both modes is `python -m bench.time_t
 
 from __future__ import annotations
 
-import sys
+import argparse
 import time
 from dataclasses import dataclass
 
@@ -115,8 +116,11 @@ def print_table(rows: list[Row]) -> None:
               f"{row.against:>16s} {row.reached / row.baseline:6.2f} {met:>4s}")
 
 
-def main() -> None:
-    quick = "--quick" in sys.argv[1:]
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true",
+                        help="the table alone, from shorter measurements")
+    quick = parser.parse_args(argv).quick
     started = time.monotonic()
     figures = quick_figures() if quick else every_bench()
     print(f"\n== targets (baseline = {startup_bench.BASELINE}, measured in this run"
