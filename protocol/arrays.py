@@ -165,32 +165,36 @@ def _text(shape: Shape) -> str:
 
 def _check_values(data: bytes, dtype: np.dtype, name: str) -> None:
     """Floats must be finite and bools 0 or 1 (numpy would keep any other byte as 'True')."""
-    if dtype is _F4 and not _all_finite_f4(data):
+    if dtype is _F4 and not all_finite_f4(data):
         flat = np.frombuffer(data, _F4)
         index = int(np.flatnonzero(~np.isfinite(flat))[0])
         raise ArrayError(f"{name}: value {flat[index]} at flat index {index} is not finite")
-    if dtype is _B1 and not _bools_ok(data):
+    if dtype is _B1 and not bools_ok(data):
         raise ArrayError(f"{name}: bool bytes must be 0 or 1")
 
 
-def _bools_ok(data: bytes) -> bool:
+def bools_ok(data: bytes) -> bool:
+    """Whether every byte of bool ``data`` is 0 or 1."""
     return not data.translate(None, _BOOL_BYTES)
 
 
-def _all_finite_f4(data: bytes) -> bool:
-    """Whether little-endian float32 ``data`` holds no NaN or inf.
+def all_finite_f4(data: bytes, start: int = 0, end: int | None = None) -> bool:
+    """Whether the little-endian float32s of ``data[start:end]`` are all finite (a version-2
+    frame's float section is checked in place, without slicing it out).
 
     Only inf, NaN and |x| >= 2**127 have 0x7f or 0xff as their high byte, so when no high byte
     is one of those every value is finite; otherwise numpy decides.
     """
-    if len(data) <= _SCAN_MAX_BYTES:
-        high = data[3::4]
+    if end is None:
+        end = len(data)
+    if end - start <= _SCAN_MAX_BYTES:
+        high = data[start + 3:end:4]
         if 0x7F not in high and 0xFF not in high:
             return True
-    return bool(np.isfinite(np.frombuffer(data, _F4)).all())
+    return bool(np.isfinite(np.frombuffer(data, _F4, (end - start) // 4, start)).all())
 
 
-_VALUES_OK = {"<f4": _all_finite_f4, "|b1": _bools_ok}
+_VALUES_OK = {"<f4": all_finite_f4, "|b1": bools_ok}
 """``ArrayField``'s value check by dtype code, the same tests as ``_check_values``; integer
 dtypes have none (every byte pattern is a value; ranges are the message's business)."""
 

@@ -22,7 +22,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from protocol.arrays import DTYPES, ArrayError, describe, pack_array
+from protocol.arrays import DTYPES, ArrayError, all_finite_f4, bools_ok, describe, pack_array
 from protocol.errors import MAX_ENVS, MAX_SEQ, ProtocolError
 from protocol.messages import OBS_SIZE, PROTOCOL_VERSIONS, Act, EnvStatus, Step, filler
 from protocol.world import MAX_ROBOTS_PER_ENV, EpisodeSpec
@@ -59,9 +59,6 @@ _NON_NEGATIVE = ("tick", "robots", "obstacle_counts", "wall_counts")
 _STATUS_BYTES = bytes(EnvStatus)
 _IDLE_MASK = bytes(1 if s == EnvStatus.IDLE else 0 for s in range(256))
 _NO_SIGN_BIT = bytes(range(0x80))
-_BOOL_BYTES = b"\x00\x01"
-_SCAN_MAX_BYTES = 4096
-"""Up to this many float bytes a scan of the high bytes beats a numpy call (as in arrays.py)."""
 
 
 class Layout(NamedTuple):
@@ -138,11 +135,11 @@ def _decode_step(data: bytes) -> Step:
         sums = check_envs(data[status_at:flags_at], data[ints_at:status_at], envs)
         if sums != (rows, obstacles, walls):
             _refuse_sizes(sums, (rows, obstacles, walls))
-        sections = [np.frombuffer(data, dtype, n, at) for dtype, n, at in where.sections]
-        _check_floats(data, floats_at, ints_at, sections[0], where)
+        _check_floats(data, floats_at, ints_at, where)
         _check_flags(data, flags_at, where)
     except ProtocolError as err:
         raise ProtocolError(err.code, err.detail, seq) from None
+    sections = [np.frombuffer(data, dtype, n, at) for dtype, n, at in where.sections]
     fields: dict[str, Any] = {name: sections[i][items] for name, i, items in where.flat}
     for name, i, items, shape in where.shaped:
         fields[name] = sections[i][items].reshape(shape)
@@ -163,7 +160,7 @@ def _decode_act(data: bytes) -> Act:
                             f"{n_resets} resets make {actions_end + RESET.size * n_resets}")
     actions = np.ndarray((rows, 2), _F4, data, ACT_HEADER.size)
     try:
-        _check_floats(data, ACT_HEADER.size, actions_end, actions)
+        _check_floats(data, ACT_HEADER.size, actions_end)
         resets = _read_resets(data, actions_end, n_resets) if n_resets else ()
     except ProtocolError as err:
         raise ProtocolError(err.code, err.detail, seq) from None
@@ -246,19 +243,12 @@ def _refuse_sizes(sums: tuple[int, int, int], header: tuple[int, int, int]) -> N
             raise ProtocolError("bad_field", f"step.{counts}: sum to {got}, the header's {what} is {want}")
 
 
-def _check_floats(data: bytes, start: int, end: int, floats: np.ndarray,
-                  where: Layout | None = None) -> None:
-    """Every float32 of ``data[start:end]`` (``floats``: the same values) is finite. Only inf,
-    NaN and |x| >= 2**127 have 0x7f or 0xff as their high byte, so a scan of the high bytes
-    settles a small frame; numpy decides the rest. The refusal names the field: a Step's,
-    found in ``where``, or the Act's actions."""
-    if end - start <= _SCAN_MAX_BYTES:
-        high = data[start + 3:end:4]
-        if 0x7F not in high and 0xFF not in high:
-            return
-    if np.isfinite(floats).all():
+def _check_floats(data: bytes, start: int, end: int, where: Layout | None = None) -> None:
+    """Every float32 of ``data[start:end]`` is finite (version 1's test, in place). The refusal
+    names the field: a Step's, found in ``where``, or the Act's actions."""
+    if all_finite_f4(data, start, end):
         return
-    flat = floats.reshape(-1)
+    flat = np.frombuffer(data, _F4, (end - start) // 4, start)
     index = int(np.flatnonzero(~np.isfinite(flat))[0])
     name, at = "act.actions", index
     for field, section, first, last, _ in where.views if where is not None else ():
@@ -269,9 +259,9 @@ def _check_floats(data: bytes, start: int, end: int, floats: np.ndarray,
 
 
 def _check_flags(data: bytes, flags_at: int, where: Layout) -> None:
-    if data[flags_at:].translate(None, _BOOL_BYTES):
+    if not bools_ok(data[flags_at:]):
         for name, index, start, end, _ in where.views:
-            if index == 3 and data[flags_at + start:flags_at + end].translate(None, _BOOL_BYTES):
+            if index == 3 and not bools_ok(data[flags_at + start:flags_at + end]):
                 raise ProtocolError("bad_field", f"step.{name}: bool bytes must be 0 or 1")
 
 
@@ -321,8 +311,8 @@ def _encode_step_slowly(msg: Step, arrays: tuple[Any, ...]) -> bytes:
 
 def _checked(frame: bytes, where: Layout) -> bytes:
     """``frame`` once its floats and bools pass decoding's checks."""
-    (_, n_floats, floats_at), (_, _, ints_at), _, (_, _, flags_at) = where.sections
-    _check_floats(frame, floats_at, ints_at, np.frombuffer(frame, _F4, n_floats, floats_at), where)
+    (_, _, floats_at), (_, _, ints_at), _, (_, _, flags_at) = where.sections
+    _check_floats(frame, floats_at, ints_at, where)
     _check_flags(frame, flags_at, where)
     return frame
 
@@ -363,8 +353,7 @@ def encode_act(msg: Act) -> bytes:
     if len(records) > MAX_ENVS:
         raise ProtocolError("too_large", f"act.resets: {len(records)} items, limit {MAX_ENVS}")
     frame = b"".join([ACT_HEADER.pack(VERSION, ACT_KIND, rows, msg.seq, len(records)), data, *records])
-    _check_floats(frame, ACT_HEADER.size, ACT_HEADER.size + len(data),
-                  np.frombuffer(data, _F4))
+    _check_floats(frame, ACT_HEADER.size, ACT_HEADER.size + len(data))
     if records:
         _read_resets(frame, ACT_HEADER.size + len(data), len(records))
     return frame
