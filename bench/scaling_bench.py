@@ -134,6 +134,10 @@ def main(argv: list[str] | None = None) -> dict[str, dict[str, float]]:
     parser.add_argument("--repeats", type=int, default=None,
                         help="rounds of the end-to-end figures (default 3, 1 with --quick)")
     args = parser.parse_args(argv)
+    if args.repeats is not None and args.repeats < 1:
+        parser.error("--repeats must be at least 1")
+    if args.baseline_tree is not None and not (args.baseline_tree / "tether").is_dir():
+        parser.error(f"--baseline-tree {args.baseline_tree}: not a tether source tree")
     trees = {"now": ROOT}
     if args.baseline_tree is not None:
         trees["before"] = args.baseline_tree.resolve()
