@@ -7,6 +7,7 @@ import json
 import signal
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -39,14 +40,20 @@ class _Parser(argparse.ArgumentParser):
 def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
+    where = " ".join(["tether", args.command, *([args.replay_command]
+                                                 if args.command == "replay" else [])])
+    return guarded(where, lambda: args.func(args))
+
+
+def guarded(where: str, command: Callable[[], int | None]) -> int:
+    """Run ``command`` as a command of this program: SIGTERM and Ctrl-C unwind it, and a
+    user's error is one line on stderr, named by ``where``; returns the exit status."""
     # SIGTERM unwinds like Ctrl-C: a learner closes its records, a launcher stops its children.
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     # Ctrl-C too, even when started from a shell that ignores SIGINT for background jobs.
     signal.signal(signal.SIGINT, signal.default_int_handler)
-    where = " ".join(["tether", args.command, *([args.replay_command]
-                                                 if args.command == "replay" else [])])
     try:
-        return args.func(args) or 0
+        return command() or 0
     except (*USER_ERRORS, UsageError) as err:
         print(f"{where}: {_one_line(err)}", file=sys.stderr)
         return 2
@@ -57,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{where}: {err.filename or ''}: {err.strerror or err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("tether: interrupted", file=sys.stderr)
+        print(f"{where}: interrupted", file=sys.stderr)
         return 130
 
 

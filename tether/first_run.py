@@ -20,7 +20,7 @@ from pathlib import Path
 from learner.config import LEARNING_POLICIES, ConfigError, load_config
 from learner.records import read_events
 from learner.run_dir import CHECKPOINT_DIR, SUMMARY_FILE
-from tether.cli import USER_ERRORS
+from tether.cli import guarded
 from tether.evaluate import (
     BEST_FILE,
     checkpoint_overrides,
@@ -29,7 +29,7 @@ from tether.evaluate import (
     select_best,
     trained_episodes,
 )
-from tether.launch import LaunchError, run_experiment
+from tether.launch import run_experiment
 from tether.plot import plot_run
 from tether.replay import render_episode
 
@@ -86,18 +86,15 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.test_episodes < 1:
         parser.error(f"--test-episodes must be >= 1, got {args.test_episodes}")
-    try:
-        name = load_config(args.config).name
-        run_dir = args.run_dir or Path("runs") / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}"
-        if run_dir.exists():
-            raise FileExistsError(f"{run_dir} exists; choose another --run-dir")
-        done = first_run(args.config, run_dir, args.test_episodes)
-    except (*USER_ERRORS, LaunchError) as err:
-        print(f"{parser.prog}: {' '.join(str(err).split())}", file=sys.stderr)
-        return 1 if isinstance(err, LaunchError) else 2
-    except KeyboardInterrupt:
-        print(f"{parser.prog}: interrupted", file=sys.stderr)
-        return 130
+    return guarded(parser.prog, lambda: _first_run_and_report(args))
+
+
+def _first_run_and_report(args: argparse.Namespace) -> int:
+    config = load_config(args.config)
+    run_dir = args.run_dir or Path(config.runs_dir) / f"{config.name}-{time.strftime('%Y%m%d-%H%M%S')}"
+    if run_dir.exists():
+        raise FileExistsError(f"{run_dir} exists; choose another --run-dir")
+    done = first_run(args.config, run_dir, args.test_episodes)
     summary = done["summary"]
     print(f"\nTrained {done['model'].relative_to(run_dir)} in {done['trained_s'] / 60:.1f} min; "
           f"tested on {summary['episodes']} test episodes: success rate "
