@@ -23,6 +23,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from tether.cli import USER_ERRORS
 from tether.launch import run_experiment
 
 IGNORED = {"wall_s"}
@@ -80,8 +81,11 @@ def main(argv: list[str] | None = None) -> int:
     committed = read_csv(args.records)
     with tempfile.TemporaryDirectory(prefix="tether-reproduce-") as scratch:
         run_dir = Path(scratch) / "run"
-        run_experiment(config, {"episodes.count": args.episodes, "progress_bar": False,
-                                "training.tensorboard": False}, run_dir)
+        try:
+            run_experiment(config, {"episodes.count": args.episodes, "progress_bar": False,
+                                    "training.tensorboard": False}, run_dir)
+        except USER_ERRORS as err:  # a missing or bad config: one line, as tether's own
+            parser.error(str(err))
         rerun = read_csv(run_dir / "episodes.csv")
         here = json.loads((run_dir / "provenance.json").read_text())
     print(f"committed: {describe(provenance_of(args.records))}")
