@@ -168,7 +168,7 @@ def _decode_act(data: bytes) -> Act:
 
 
 def _read_resets(data: bytes, at: int, n: int) -> tuple[EpisodeSpec, ...]:
-    specs, seen = [], set()
+    specs = []
     for i, (seed, opening, fraction, env, robots, obstacles, scenario) in enumerate(
             RESET.iter_unpack(data[at:at + RESET.size * n])):
         if scenario >= len(SCENARIOS):
@@ -176,16 +176,12 @@ def _read_resets(data: bytes, at: int, n: int) -> tuple[EpisodeSpec, ...]:
             raise ProtocolError("bad_field", f"act.resets[{i}].scenario: {scenario} is not one of "
                                 f"{choices}")
         try:
-            spec = EpisodeSpec(env=env, seed=seed, robots=robots, scenario=SCENARIOS[scenario],
-                               obstacles=obstacles, gate_opening_m=opening,
-                               failure_max_fraction=fraction)
+            specs.append(EpisodeSpec(env=env, seed=seed, robots=robots, scenario=SCENARIOS[scenario],
+                                     obstacles=obstacles, gate_opening_m=opening,
+                                     failure_max_fraction=fraction))
         except ValueError as err:
             raise ProtocolError("bad_field", f"act.resets[{i}]: {err}") from None
-        if env in seen:
-            raise ProtocolError("bad_field", f"act.resets[{i}].env: env {env} reset twice")
-        seen.add(env)
-        specs.append(spec)
-    return tuple(specs)
+    return check_resets(tuple(specs))
 
 
 # --- the checks both directions make ---------------------------------------------------------
@@ -196,6 +192,17 @@ def _check_seq(seq: Any, name: str) -> None:
         raise ProtocolError("bad_field", f"{name}: expected an integer, got {describe(seq)}")
     if not 0 <= seq <= MAX_SEQ:
         raise ProtocolError("bad_field", f"{name}: {seq} is outside [0, {MAX_SEQ}]")
+
+
+def check_resets(specs: tuple[EpisodeSpec, ...]) -> tuple[EpisodeSpec, ...]:
+    """``specs``, once no env is reset twice: checked after every spec is read, as version 1
+    reads them, so that both refuse the same reset first."""
+    seen: set[int] = set()
+    for i, spec in enumerate(specs):
+        if spec.env in seen:
+            raise ProtocolError("bad_field", f"act.resets[{i}].env: env {spec.env} reset twice")
+        seen.add(spec.env)
+    return specs
 
 
 def check_envs(status: bytes, ints: bytes, envs: int) -> tuple[int, int, int]:

@@ -330,13 +330,8 @@ def _decode_resets(resets: Any) -> tuple[EpisodeSpec, ...]:
         raise ProtocolError("bad_field", f"act.resets: expected a list, got {describe(resets)}")
     if not resets:  # most Acts start nothing; building the empty tuple and set cost 1.2 us
         return ()
-    specs = tuple(from_dict(EpisodeSpec, m, f"act.resets[{i}]") for i, m in enumerate(resets))
-    seen: set[int] = set()
-    for i, spec in enumerate(specs):
-        if spec.env in seen:
-            raise ProtocolError("bad_field", f"act.resets[{i}].env: env {spec.env} reset twice")
-        seen.add(spec.env)
-    return specs
+    return binary.check_resets(
+        tuple(from_dict(EpisodeSpec, m, f"act.resets[{i}]") for i, m in enumerate(resets)))
 
 
 def _plain_body(msg: Hello | Welcome | Error | Goodbye) -> dict[str, Any]:

@@ -27,7 +27,7 @@ from protocol.codec import ProtocolError, decode, encode, frame_version
 from protocol.messages import Act, Message, Step
 from protocol.world import EpisodeSpec
 from tests.fuzz_strategies import acts, messages, spoilt, steps, truncated
-from tests.test_protocol_codec import BAD_FRAMES, BAD_OUTGOING, MESSAGES, assert_same, frame
+from tests.test_protocol_codec import BAD_FRAMES, BAD_OUTGOING, MESSAGES, assert_same, frame, set_key
 
 ARRAY_MESSAGES = {name: m for name, m in MESSAGES.items() if isinstance(m, Step | Act)}
 
@@ -299,3 +299,14 @@ def test_strided_and_big_endian_arrays_travel_as_little_endian_c_order() -> None
     odd = dataclasses.replace(step, obs=np.asfortranarray(step.obs), goal=step.goal.astype(">f4"),
                               robot_pose=np.repeat(step.robot_pose, 2, axis=0)[::2])
     assert encode(odd, 2) == encode(step, 2)
+
+
+def test_an_act_with_several_bad_resets_is_refused_for_the_same_one_in_both() -> None:
+    twice_then_no_robots = [{"env": 0, "seed": 1, "robots": 4}] * 2 + [{"env": 1, "seed": 1, "robots": 0}]
+    v1_frame = frame(MESSAGES["act"], set_key("resets", twice_then_no_robots))
+    with pytest.raises(ProtocolError) as v1:
+        decode(v1_frame)
+    with pytest.raises(ProtocolError) as v2:
+        decode(counterpart(v1_frame))
+    assert (v2.value.code, v2.value.detail, v2.value.seq) == (v1.value.code, v1.value.detail, v1.value.seq)
+    assert v1.value.detail.startswith("act.resets[2]: robots must be in")
