@@ -97,11 +97,11 @@ def encode(msg: Message, version: int = 1) -> bytes:
     """The frame for ``msg`` in protocol ``version``; ``ProtocolError`` if ``decode`` would
     refuse it."""
     if version != 1:
-        lean = binary.ENCODERS.get(type(msg)) if version in PROTOCOL_VERSIONS else None
-        if lean is not None:
-            return lean(msg)
         if version not in PROTOCOL_VERSIONS:
             raise ValueError(f"protocol version {version!r} is not one of {PROTOCOL_VERSIONS}")
+        lean = binary.ENCODERS.get(type(msg))
+        if lean is not None:
+            return lean(msg)
     encoder = _ENCODERS.get(type(msg))
     if encoder is None:
         raise TypeError(f"not a protocol message: {type(msg).__name__}")

@@ -310,3 +310,10 @@ def test_an_act_with_several_bad_resets_is_refused_for_the_same_one_in_both() ->
         decode(counterpart(v1_frame))
     assert (v2.value.code, v2.value.detail, v2.value.seq) == (v1.value.code, v1.value.detail, v1.value.seq)
     assert v1.value.detail.startswith("act.resets[2]: robots must be in")
+
+
+@pytest.mark.parametrize("msg", MESSAGES.values(), ids=MESSAGES.keys())
+def test_encode_refuses_a_version_it_does_not_speak(msg: Message) -> None:
+    for version in (0, 3):
+        with pytest.raises(ValueError, match=rf"protocol version {version} is not one of \(1, 2\)"):
+            encode(msg, version)
