@@ -23,7 +23,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from protocol.arrays import DTYPES, ArrayError, all_finite_f4, bools_ok, describe, pack_array
-from protocol.errors import MAX_ENVS, MAX_SEQ, ProtocolError
+from protocol.errors import MAX_ENVS, MAX_SEQ, ProtocolError, check_int
 from protocol.messages import OBS_SIZE, PROTOCOL_VERSIONS, Act, EnvStatus, Step, filler
 from protocol.world import MAX_ROBOTS_PER_ENV, EpisodeSpec
 
@@ -125,7 +125,7 @@ def _decode_step(data: bytes) -> Step:
     if len(data) < STEP_HEADER.size:
         raise ProtocolError("malformed", f"step: {len(data)} bytes, shorter than its header")
     _, _, envs, seq, rows, obstacles, walls = STEP_HEADER.unpack_from(data)
-    _check_seq(seq, "step.seq")
+    check_int(seq, "step.seq", 0, MAX_SEQ)
     where = layout((envs, rows, obstacles, walls))
     if len(data) != where.size:
         raise ProtocolError("malformed", f"step: {len(data)} bytes, its header's sizes (E {envs}, "
@@ -151,7 +151,7 @@ def _decode_act(data: bytes) -> Act:
     if len(data) < ACT_HEADER.size:
         raise ProtocolError("malformed", f"act: {len(data)} bytes, shorter than its header")
     _, _, rows, seq, n_resets = ACT_HEADER.unpack_from(data)
-    _check_seq(seq, "act.seq")
+    check_int(seq, "act.seq", 0, MAX_SEQ)
     if n_resets > MAX_ENVS:
         raise ProtocolError("too_large", f"act.resets: {n_resets} items, limit {MAX_ENVS}", seq)
     actions_end = ACT_HEADER.size + 8 * rows
@@ -185,13 +185,6 @@ def _read_resets(data: bytes, at: int, n: int) -> tuple[EpisodeSpec, ...]:
 
 
 # --- the checks both directions make ---------------------------------------------------------
-
-
-def _check_seq(seq: Any, name: str) -> None:
-    if type(seq) is not int:
-        raise ProtocolError("bad_field", f"{name}: expected an integer, got {describe(seq)}")
-    if not 0 <= seq <= MAX_SEQ:
-        raise ProtocolError("bad_field", f"{name}: {seq} is outside [0, {MAX_SEQ}]")
 
 
 def check_resets(specs: tuple[EpisodeSpec, ...]) -> tuple[EpisodeSpec, ...]:
@@ -277,7 +270,7 @@ def _check_flags(data: bytes, flags_at: int, where: Layout) -> None:
 
 def encode_step(msg: Step) -> bytes:
     """The version-2 frame of ``msg``; ``ProtocolError`` where ``decode`` would refuse it."""
-    _check_seq(msg.seq, "step.seq")
+    check_int(msg.seq, "step.seq", 0, MAX_SEQ)
     arrays = _ARRAYS(msg)
     status = msg.status
     if list(map(type, arrays)) == _NDARRAYS and list(map(_DTYPE_OF, arrays)) == _DTYPES and status.ndim == 1:
@@ -344,7 +337,7 @@ def _blob(a: Any, dtype: np.dtype, name: str, width: int, rows: int | None) -> b
 
 def encode_act(msg: Act) -> bytes:
     """The version-2 frame of ``msg``; ``ProtocolError`` where ``decode`` would refuse it."""
-    _check_seq(msg.seq, "act.seq")
+    check_int(msg.seq, "act.seq", 0, MAX_SEQ)
     actions = msg.actions
     if type(actions) is np.ndarray and actions.dtype is _F4 and actions.ndim == 2 and actions.shape[1] == 2:
         data = actions.tobytes()

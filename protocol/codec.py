@@ -30,6 +30,7 @@ from protocol.errors import (
     MAX_STR_LEN,
     TRANSPORT_LIMIT_BYTES,
     ProtocolError,
+    check_int,
 )
 from protocol.messages import (
     ERROR_CODES,
@@ -235,14 +236,6 @@ def _keys(cls: type) -> frozenset[str]:
 # --- scalars -------------------------------------------------------------------------------
 
 
-def _int(value: Any, name: str, lo: int, hi: int) -> int:
-    if type(value) is not int:
-        raise ProtocolError("bad_field", f"{name}: expected an integer, got {describe(value)}")
-    if not lo <= value <= hi:
-        raise ProtocolError("bad_field", f"{name}: {value} is outside [{lo}, {hi}]")
-    return value
-
-
 def _str(value: Any, name: str) -> str:
     if type(value) is not str:
         raise ProtocolError("bad_field", f"{name}: expected a string, got {describe(value)}")
@@ -287,7 +280,7 @@ def _check_env_values(wire: Mapping[str, Any]) -> dict[str, int]:
 
 
 def _encode_step(msg: Step) -> dict[str, Any]:
-    body = {"v": MAP_VERSION, "type": "step", "seq": _int(msg.seq, "step.seq", 0, MAX_SEQ)}
+    body = {"v": MAP_VERSION, "type": "step", "seq": check_int(msg.seq, "step.seq", 0, MAX_SEQ)}
     arrays = vars(msg)
     for name, field, rows in _step_fields(body):
         body[name] = field.pack(arrays[name], rows)
@@ -296,7 +289,7 @@ def _encode_step(msg: Step) -> dict[str, Any]:
 
 def _decode_step(body: dict) -> Step:
     _check_keys(body, _KEYS[Step], "step")
-    seq = _int(body["seq"], "step.seq", 0, MAX_SEQ)
+    seq = check_int(body["seq"], "step.seq", 0, MAX_SEQ)
     arrays = {"seq": seq}
     for name, field, rows in _step_fields(body):
         arrays[name] = field.unpack(body[name], rows)
@@ -311,7 +304,7 @@ def _encode_act(msg: Act) -> dict[str, Any]:
     return {
         "v": MAP_VERSION,
         "type": "act",
-        "seq": _int(msg.seq, "act.seq", 0, MAX_SEQ),
+        "seq": check_int(msg.seq, "act.seq", 0, MAX_SEQ),
         "actions": _ACTIONS.pack(msg.actions),
         "resets": resets,
     }
@@ -319,7 +312,7 @@ def _encode_act(msg: Act) -> dict[str, Any]:
 
 def _decode_act(body: dict) -> Act:
     _check_keys(body, _KEYS[Act], "act")
-    seq = _int(body["seq"], "act.seq", 0, MAX_SEQ)
+    seq = check_int(body["seq"], "act.seq", 0, MAX_SEQ)
     actions = _ACTIONS.unpack(body["actions"])
     return _ACT({"seq": seq, "actions": actions, "resets": _decode_resets(body["resets"])})
 
@@ -349,8 +342,8 @@ def _decode_hello(body: dict) -> Hello:
     _check_keys(body, _KEYS[Hello], "hello")
     return Hello(
         sim_name=_str(body["sim_name"], "hello.sim_name"),
-        n_envs=_int(body["n_envs"], "hello.n_envs", 1, MAX_ENVS),
-        pid=_int(body["pid"], "hello.pid", 0, 2**32 - 1),
+        n_envs=check_int(body["n_envs"], "hello.n_envs", 1, MAX_ENVS),
+        pid=check_int(body["pid"], "hello.pid", 0, 2**32 - 1),
         versions=_versions(body.get("versions", [1])),
     )
 
@@ -359,7 +352,7 @@ def _versions(value: Any) -> tuple[int, ...]:
     if type(value) is not list or not 1 <= len(value) <= _MAX_VERSIONS:
         raise ProtocolError("bad_field", f"hello.versions: expected a list of 1 to {_MAX_VERSIONS} "
                             f"versions, got {describe(value)}")
-    return tuple(_int(v, f"hello.versions[{i}]", 1, 65535) for i, v in enumerate(value))
+    return tuple(check_int(v, f"hello.versions[{i}]", 1, 65535) for i, v in enumerate(value))
 
 
 def _decode_welcome(body: dict) -> Welcome:
@@ -367,7 +360,7 @@ def _decode_welcome(body: dict) -> Welcome:
     return Welcome(
         run_id=_str(body["run_id"], "welcome.run_id"),
         world=from_dict(WorldSettings, body["world"], "welcome.world"),
-        version=_int(body.get("version", 1), "welcome.version", 1, 65535),
+        version=check_int(body.get("version", 1), "welcome.version", 1, 65535),
     )
 
 
@@ -379,7 +372,7 @@ def _decode_error(body: dict) -> Error:
     return Error(
         code=code,
         detail=_str(body["detail"], "error.detail"),
-        seq=_int(body["seq"], "error.seq", -1, MAX_SEQ),
+        seq=check_int(body["seq"], "error.seq", -1, MAX_SEQ),
     )
 
 

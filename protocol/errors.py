@@ -1,4 +1,5 @@
-"""The limits every frame is held to, and the one exception a refused frame raises.
+"""The limits every frame is held to, the one exception a refused frame raises, and the
+bounded-integer check both versions hold their integers to.
 
 Both wire versions (``protocol.codec`` for version 1's msgpack maps, ``protocol.binary`` for
 version 2's blobs) refuse with ``ProtocolError`` under the same limits; see docs/protocol.md.
@@ -6,6 +7,9 @@ version 2's blobs) refuse with ``ProtocolError`` under the same limits; see docs
 
 from __future__ import annotations
 
+from typing import Any
+
+from protocol.arrays import describe
 from protocol.messages import ERROR_CODES, Error
 
 MAX_MESSAGE_BYTES = 64 * 2**20
@@ -43,3 +47,12 @@ class ProtocolError(Exception):
     def to_message(self) -> Error:
         """The ``Error`` that answers the refused message (detail cut to the string limit)."""
         return Error(code=self.code, detail=self.detail[:MAX_STR_LEN], seq=self.seq)
+
+
+def check_int(value: Any, name: str, lo: int, hi: int) -> int:
+    """``value``, once it is an int in [lo, hi]; both versions check their integers with it."""
+    if type(value) is not int:
+        raise ProtocolError("bad_field", f"{name}: expected an integer, got {describe(value)}")
+    if not lo <= value <= hi:
+        raise ProtocolError("bad_field", f"{name}: {value} is outside [{lo}, {hi}]")
+    return value
