@@ -45,3 +45,14 @@ def test_a_config_that_trains_nothing_is_refused_in_one_line(tmp_path):
     assert result.stderr.strip().splitlines() == [
         "python -m tether.first_run: configs/baseline.yaml: policy baseline learns nothing; "
         "give a config that trains (dqn | ddqn | ddpg | td3)"]
+
+
+def test_the_default_run_directory_is_under_the_configs_runs_dir(tmp_path):
+    (tmp_path / "blocker").write_text("")  # a file: no run directory can be made under it
+    config = tmp_path / "tiny.yaml"
+    config.write_text(yaml.safe_dump(TINY | {"runs_dir": str(tmp_path / "blocker" / "runs")}))
+    result = first_run("--config", str(config))
+    assert result.returncode == 2
+    [line] = result.stderr.strip().splitlines()
+    assert line.startswith(f"python -m tether.first_run: {tmp_path / 'blocker' / 'runs'}/tiny-")
+    assert line.endswith(": Not a directory")
