@@ -49,7 +49,7 @@ class DQNConfig(OffPolicySettings):
     """Widths of the hidden layers, ReLU."""
     hand_backward: bool = False
     """Compute the loss's gradients by hand instead of by autograd: at the paper's sizes
-    autograd's bookkeeping costs more than the arithmetic, and the update takes about a fifth
+    autograd's bookkeeping costs more than the arithmetic, and the update takes about a quarter
     less time (docs/performance.md). The same gradients up to rounding, so not the same run bit
     for bit as autograd's."""
 
