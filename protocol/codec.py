@@ -344,7 +344,7 @@ def _decode_hello(body: dict) -> Hello:
         sim_name=_str(body["sim_name"], "hello.sim_name"),
         n_envs=check_int(body["n_envs"], "hello.n_envs", 1, MAX_ENVS),
         pid=check_int(body["pid"], "hello.pid", 0, 2**32 - 1),
-        versions=_versions(body.get("versions", [1])),
+        versions=_versions(body.get("versions", _OPTIONAL["hello"]["versions"])),
     )
 
 
@@ -360,7 +360,7 @@ def _decode_welcome(body: dict) -> Welcome:
     return Welcome(
         run_id=_str(body["run_id"], "welcome.run_id"),
         world=from_dict(WorldSettings, body["world"], "welcome.world"),
-        version=check_int(body.get("version", 1), "welcome.version", 1, 65535),
+        version=check_int(body.get("version", _OPTIONAL["welcome"]["version"]), "welcome.version", 1, 65535),
     )
 
 
