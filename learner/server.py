@@ -107,6 +107,8 @@ class LearnerServer:
         self.idle_timeout_s = idle_timeout_s
         self.expected_sims = expected_sims
         self._joined: set[str] = set()
+        self._dismissed: set[str] = set()
+        """Simulators whose Hello came after the last episode: told Goodbye at once."""
         self.message_log = message_log
         self.sessions: dict[bytes, SimSession] = {}
         self.stats: Counter[str] = Counter() if stats is None else stats
@@ -129,18 +131,30 @@ class LearnerServer:
         self.endpoint = _bind_first(self.socket, endpoints)
 
     def serve(self) -> None:
-        """Answer simulators until every episode has finished and every simulator has left."""
+        """Answer simulators until every episode has finished and every simulator has left.
+
+        A run resumed after its last episode (killed between its last resume point and its
+        summary) has nobody to serve, but its simulators are still trying to rejoin: it waits
+        up to ``idle_timeout_s`` for the expected ones, to tell each the run is complete,
+        rather than leave them retrying into nothing and failing."""
         poller = zmq.Poller()
         poller.register(self.socket, zmq.POLLIN)
         if self._monitor is not None:
             poller.register(self._monitor, zmq.POLLIN)
-        while not (self.director.complete and not self.sessions):
+        dismiss_until = time.monotonic() + self.idle_timeout_s if self.director.complete else None
+        while not self._finished(dismiss_until):
             ready = dict(poller.poll(POLL_MS))
             if self.socket in ready:
                 self._serve_waiting()
             if self._monitor in ready:
                 self._note_refused_client()
             self._drop_silent_sessions()
+
+    def _finished(self, dismiss_until: float | None) -> bool:
+        if not self.director.complete or self.sessions:
+            return False
+        return (dismiss_until is None or len(self._dismissed) >= self.expected_sims
+                or time.monotonic() > dismiss_until)
 
     def close(self) -> None:
         if self._monitor is not None:
@@ -242,6 +256,10 @@ class LearnerServer:
             self._take_over_name(message, now)
             self._joined.add(message.sim_name)
             self._event("joined", sim=message.sim_name, pid=message.pid, envs=message.n_envs)
+            if self.director.complete:
+                self._dismissed.add(message.sim_name)
+                self._event("left", sim=message.sim_name, why="run complete")
+                return Goodbye(reason="run complete")
             self.sessions[identity] = SimSession.of(
                 name=message.sim_name,
                 n_envs=message.n_envs,

@@ -198,3 +198,29 @@ def test_a_resumed_learner_takes_its_old_port_and_the_simulator_rejoins_on_its_o
     assert sim.returncode == 0, output
     assert "rejoin" in output
     assert sorted(r["episode"] for r in read_records(run_dir)) == [0, 1, 2, 3]
+
+
+def test_a_run_resumed_after_its_last_episode_tells_the_rejoining_simulator_it_is_complete(tmp_path):
+    """Killed between its last resume point and its summary, a run has nothing left to train;
+    its resumed learner must still answer the simulator that comes back, not exit under it."""
+    run_dir = tmp_path / "run"
+    tether("run", "--run-dir", str(run_dir), "--config", "configs/dqn.yaml", *TINY,
+           "--set", "idle_timeout_s=600")  # the learner may end only by dismissing the sim
+    (run_dir / "summary.json").unlink()
+    learner = subprocess.Popen([sys.executable, "-m", "tether", "learn", "--resume", str(run_dir)],
+                               cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        endpoint = wait_for_file(run_dir / "endpoint", learner, timeout=120)
+        sim = subprocess.run([sys.executable, "-m", "sim_server", "--endpoint", endpoint,
+                              "--rejoin", "60"], cwd=ROOT, capture_output=True, text=True,
+                             timeout=120)
+        output, _ = learner.communicate(timeout=120)
+    finally:
+        if learner.poll() is None:
+            learner.kill()
+            learner.wait()
+    assert sim.returncode == 0 and "run complete" in sim.stderr + sim.stdout, sim.stderr
+    assert learner.returncode == 0, output
+    events = [json.loads(line) for line in (run_dir / "events.jsonl").open()]
+    assert events[-1]["event"] == "left" and events[-1]["why"] == "run complete"
+    assert json.loads((run_dir / "summary.json").read_text())["episodes"] == 4
