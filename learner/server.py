@@ -27,7 +27,17 @@ from learner.records import EpisodeRecord, EventWriter
 from learner.step_checks import EnvTrack, ImplausibleStep, check_step
 from protocol.codec import TRANSPORT_LIMIT_BYTES, ProtocolError, decode, encode
 from protocol.log import MessageLogWriter
-from protocol.messages import PROTOCOL_VERSIONS, Act, EnvStatus, Error, Goodbye, Hello, Step, Welcome
+from protocol.messages import (
+    PROTOCOL_VERSIONS,
+    SPOKEN_VERSIONS,
+    Act,
+    EnvStatus,
+    Error,
+    Goodbye,
+    Hello,
+    Step,
+    Welcome,
+)
 from protocol.security import secure_server
 from protocol.world import EpisodeSpec, WorldSettings
 
@@ -450,7 +460,7 @@ def _agreed_version(hello: Hello) -> int:
     common = set(hello.versions) & set(PROTOCOL_VERSIONS)
     if not common:
         raise ProtocolError("version", f"hello.versions: {list(hello.versions)} has none of the "
-                            f"versions this learner speaks ({', '.join(map(str, PROTOCOL_VERSIONS))})")
+                            f"versions this learner speaks ({SPOKEN_VERSIONS})")
     return max(common)
 
 

@@ -24,7 +24,7 @@ import numpy as np
 
 from protocol.arrays import DTYPES, ArrayError, all_finite_f4, bools_ok, describe, pack_array
 from protocol.errors import MAX_ENVS, MAX_SEQ, ProtocolError, check_int
-from protocol.messages import OBS_SIZE, PROTOCOL_VERSIONS, Act, EnvStatus, Step, filler
+from protocol.messages import OBS_SIZE, SPOKEN_VERSIONS, Act, EnvStatus, Step, filler
 from protocol.world import MAX_ROBOTS_PER_ENV, EpisodeSpec
 
 VERSION = 2
@@ -111,8 +111,7 @@ def decode(data: bytes) -> Step | Act:
         raise ProtocolError("malformed", f"message: {len(data)} bytes, shorter than a header")
     version, kind = struct.unpack_from("<HH", data)
     if version != VERSION:
-        spoken = ", ".join(map(str, PROTOCOL_VERSIONS))
-        raise ProtocolError("version", f"version: protocol {version}, this side speaks {spoken} "
+        raise ProtocolError("version", f"version: protocol {version}, this side speaks {SPOKEN_VERSIONS} "
                             "(version 1 frames are msgpack maps)")
     if kind == STEP_KIND:
         return _decode_step(data)

@@ -36,6 +36,7 @@ from protocol.messages import (
     ERROR_CODES,
     OBS_SIZE,
     PROTOCOL_VERSIONS,
+    SPOKEN_VERSIONS,
     Act,
     Error,
     Goodbye,
@@ -198,7 +199,7 @@ def _envelope(body: Any) -> str:
         raise ProtocolError("malformed", f"v: expected an integer, got {describe(version)}")
     if version != MAP_VERSION:
         raise ProtocolError("version", f"v: protocol {version} in a msgpack map, which is version "
-                            f"{MAP_VERSION}'s format (this side speaks {_spoken()})")
+                            f"{MAP_VERSION}'s format (this side speaks {SPOKEN_VERSIONS})")
     if type(kind) is not str or kind not in _DECODERS:
         raise ProtocolError("malformed", f"type: unknown message type {describe(kind)}")
     return kind
@@ -209,10 +210,6 @@ def _echo_seq(kind: str, body: dict) -> int:
     seq = body.get("seq")
     valid = kind in ("step", "act") and type(seq) is int and 0 <= seq <= MAX_SEQ
     return seq if valid else -1
-
-
-def _spoken() -> str:
-    return ", ".join(map(str, PROTOCOL_VERSIONS))
 
 
 def _check_keys(body: dict, keys: frozenset[str], kind: str) -> None:

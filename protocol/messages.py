@@ -32,6 +32,8 @@ agreed in the handshake (Hello.versions, Welcome.version); version 2 changes onl
 Acts travel (protocol.binary), so version 1 is every peer's common ground."""
 PROTOCOL_VERSION = PROTOCOL_VERSIONS[-1]
 """The newest version this code speaks."""
+SPOKEN_VERSIONS = ", ".join(map(str, PROTOCOL_VERSIONS))
+"""PROTOCOL_VERSIONS as an error message words them: "1, 2"."""
 OBS_SIZE = 31
 """Values per robot observation (docs/task.md, Observation): goal, wheels, cylinder, 24 proximity readings."""
 
