@@ -1,12 +1,13 @@
 """Wall-clock time to 90 % validation success, open arena, 4 robots, per method and mode.
 
-    python -m bench.time_to_target [--methods ddqn td3 ...] [--modes throughput paper]
+    python -m bench.time_to_target [--methods ddqn td3 ...] [--modes throughput paper fast]
                                    [--seeds 3] [--steadiness-episodes 300]
                                    [--budget-min 30] [--validation-episodes 20] [--out FILE]
 
 Each method trains through `tether run` (real processes, loopback TCP) with its paper-mode
-config (configs/METHOD.yaml) or its throughput-mode one (configs/METHOD-throughput.yaml) until
-the budget is spent, or until its training episodes have succeeded ≥ 90 % over the last 20 and
+config (configs/METHOD.yaml), its throughput-mode one (configs/METHOD-throughput.yaml) or its
+fast variant (configs/METHOD-fast.yaml, its own early stop switched off so that all modes stop
+alike) until the budget is spent, or until its training episodes have succeeded ≥ 90 % over the last 20 and
 MARGIN more checkpoints were written (greedy validation can trail the exploring episodes).
 Then its checkpoints are validated in the order they were written, greedy on validation seeds
 as `tether select` does, starting at the first one whose 20-episode training window had
@@ -53,14 +54,16 @@ checkpoint worth validating."""
 FIRST_TRIED = 0.5
 MARGIN = 2
 """Checkpoints written after the training window reached TARGET, before training stops."""
-CHECKPOINT_EVERY = {"paper": 5, "throughput": 10}
-"""Episodes between checkpoints: paper mode runs one environment, throughput mode 8 or 16."""
+CONFIGS = {"paper": "configs/{}.yaml", "throughput": "configs/{}-throughput.yaml",
+           "fast": "configs/{}-fast.yaml"}
+CHECKPOINT_EVERY = {"paper": 5, "throughput": 10, "fast": 10}
+"""Episodes between checkpoints: paper mode runs one environment, the others 8 or 16."""
 POLL_S = 2.0
 STOP_WAIT_S = 60.0
 
 
 def config_path(method: str, mode: str) -> str:
-    return f"configs/{method}.yaml" if mode == "paper" else f"configs/{method}-throughput.yaml"
+    return CONFIGS[mode].format(method)
 
 
 @dataclass
@@ -87,7 +90,7 @@ def train(config: str, every: int, budget_s: float, run_dir: Path, log: Path,
     """Run `tether run` until the budget, the trigger plus MARGIN checkpoints, or its end."""
     sets = {"seed": str(seed), "progress_bar": "false", "message_log": "false",
             "training.tensorboard": "false", "training.device": '"cpu"',
-            "training.checkpoint_every_episodes": str(every)}
+            "training.checkpoint_every_episodes": str(every), "training.stop_when": "null"}
     argv = [sys.executable, "-m", "tether", "run", "--config", config, "--run-dir", str(run_dir)]
     for key, value in sets.items():
         argv += ["--set", f"{key}={value}"]
@@ -264,7 +267,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--methods", nargs="+", default=["ddqn"],
                         choices=["dqn", "ddqn", "ddpg", "td3"])
     parser.add_argument("--modes", nargs="+", default=["throughput"],
-                        choices=["throughput", "paper"])
+                        choices=sorted(CONFIGS))
     parser.add_argument("--budget-min", type=float, default=30.0, help="training wall-clock cap")
     parser.add_argument("--seeds", type=int, default=3,
                         help="training seeds 0..N-1 per method and mode (default 3)")
@@ -277,6 +280,10 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if args.seeds < 1 or args.steadiness_episodes < 0:
         parser.error("--seeds must be at least 1 and --steadiness-episodes at least 0")
+    missing = [config_path(m, mode) for m in args.methods for mode in args.modes
+               if not Path(config_path(m, mode)).is_file()]
+    if missing:
+        parser.error(f"no such config: {', '.join(missing)}")
     budget_s = 120.0 if args.quick else args.budget_min * 60
     seeds = range(1 if args.quick else args.seeds)
     print(f"tether time to {TARGET:.0%} validation success: open arena, 4 robots, "

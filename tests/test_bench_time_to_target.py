@@ -8,6 +8,7 @@ import pytest
 
 from bench import time_to_target
 from bench.time_to_target import MARGIN, WINDOW, trigger_passed, window_rates
+from tests.conftest import ROOT
 
 
 def records(successes: list[bool]) -> list[dict]:
@@ -112,3 +113,32 @@ def test_bad_seed_counts_are_refused_in_one_line(capsys):
             time_to_target.main(argv)
         assert stop.value.code == 2
         assert "--seeds must be at least 1" in capsys.readouterr().err.splitlines()[-1]
+
+
+def test_the_fast_variants_train_with_their_own_early_stop_off(tmp_path, monkeypatch):
+    """All modes stop alike, by the bench's trigger; a fast config's stop_when would end the run
+    at its own validation instead."""
+    runs = []
+
+    def fake_supervise(argv, budget_s, run_dir, log, every):
+        runs.append(argv)
+        return time_to_target.Training(run_dir, 1.0, "end of run", [])
+
+    monkeypatch.setattr(time_to_target, "supervise", fake_supervise)
+    config = time_to_target.config_path("ddqn", "fast")
+    assert config == "configs/ddqn-fast.yaml" and (ROOT / config).is_file()
+    time_to_target.train(config, 10, 60.0, tmp_path / "run", tmp_path / "log", seed=2)
+    argv = runs[0]
+    sets = [argv[i + 1] for i, arg in enumerate(argv) if arg == "--set"]
+    assert argv[argv.index("--config") + 1] == config
+    assert "training.stop_when=null" in sets and "seed=2" in sets
+
+
+def test_a_mode_without_the_methods_config_is_refused_by_name(tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(time_to_target.CONFIGS, "fast", f"{tmp_path}/{{}}-fast.yaml")
+    (tmp_path / "dqn-fast.yaml").write_text("policy: dqn\n")
+    with pytest.raises(SystemExit) as stop:
+        time_to_target.main(["--methods", "dqn", "td3", "--modes", "fast"])
+    assert stop.value.code == 2
+    assert capsys.readouterr().err.splitlines()[-1].endswith(
+        f"no such config: {tmp_path}/td3-fast.yaml")

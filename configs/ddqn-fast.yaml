@@ -1,0 +1,22 @@
+# DDQN with the fast DQN setting (configs/dqn-fast.yaml): throughput mode, a shorter horizon
+# (gamma 0.999) and a 3x learning rate, trained until a checkpoint validates at 95 % (19 of 20);
+# key by key against the paper in docs/training.md (The fast DQN setting).
+name: ddqn-fast
+seed: 0
+policy: ddqn
+message_log: false
+algorithm:
+  gamma: 0.999
+  learning_rate: 3.0e-4
+  epsilon_decay_per_step: 4.0e-6
+episodes:
+  count: 1000
+  robots: 4
+  scenario: open
+sims:
+  processes: 1
+  envs: 8
+training:
+  updates_per_env_tick: 0.25
+  checkpoint_every_episodes: 10
+  stop_when: {validation_success: 0.95, validation_episodes: 20, training_success: 0.5}
