@@ -75,17 +75,25 @@ def _in_tree(tree: Path, code: str) -> float:
     return float(done.stdout.split()[-1])
 
 
-def _eval_rate(tree: Path, *extra: str) -> float:
-    """Robot-ticks per wall second of `tether eval` (EVAL_ARGS, then ``extra``) run in ``tree``,
-    start-up included."""
+def timed_eval(tree: Path, *extra: str) -> tuple[float, float, dict]:
+    """`tether eval` (EVAL_ARGS, then ``extra``) run in ``tree``: its wall time, start-up
+    included, the robot-ticks it stepped, and the learner's stats.json."""
     with tempfile.TemporaryDirectory(prefix="tether-bench-") as scratch:
+        run_dir = Path(scratch) / "eval"
         started = time.perf_counter()
         done = subprocess.run([sys.executable, "-m", "tether", "eval", *EVAL_ARGS, *extra,
-                               "--run-dir", str(Path(scratch) / "eval")], cwd=tree, check=True,
+                               "--run-dir", str(run_dir)], cwd=tree, check=True,
                               capture_output=True, text=True)
         wall = time.perf_counter() - started
+        stats = json.loads((run_dir / "stats.json").read_text())
     summary = json.loads(done.stdout)
-    return summary["episodes"] * summary["mean_ticks"] * EVAL_ROBOTS / wall
+    return wall, summary["episodes"] * summary["mean_ticks"] * EVAL_ROBOTS, stats
+
+
+def _eval_rate(tree: Path, *extra: str) -> float:
+    """Robot-ticks per wall second of `tether eval`, start-up included."""
+    wall, robot_ticks, _ = timed_eval(tree, *extra)
+    return robot_ticks / wall
 
 
 def _one_round(tree: Path, quick: bool) -> dict[str, float]:

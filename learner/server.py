@@ -152,13 +152,19 @@ class LearnerServer:
         if self._monitor is not None:
             poller.register(self._monitor, zmq.POLLIN)
         dismiss_until = time.monotonic() + self.idle_timeout_s if self.director.complete else None
-        while not self._finished(dismiss_until):
-            ready = dict(poller.poll(POLL_MS))
-            if self.socket in ready:
-                self._serve_waiting()
-            if self._monitor in ready:
-                self._note_refused_client()
-            self._drop_silent_sessions()
+        started = time.perf_counter()
+        try:
+            while not self._finished(dismiss_until):
+                polled = time.perf_counter()
+                ready = dict(poller.poll(POLL_MS))
+                self.stats["waiting_s"] += time.perf_counter() - polled
+                if self.socket in ready:
+                    self._serve_waiting()
+                if self._monitor in ready:
+                    self._note_refused_client()
+                self._drop_silent_sessions()
+        finally:
+            self.stats["serving_s"] += time.perf_counter() - started
 
     def _finished(self, dismiss_until: float | None) -> bool:
         if not self.director.complete or self.sessions:
@@ -179,7 +185,12 @@ class LearnerServer:
             self.events.close()
 
     def write_stats(self, path: Path) -> None:
-        path.write_text(json.dumps(dict(sorted(self.stats.items())), indent=2) + "\n")
+        """The counts, and two clocks: ``serving_s``, the wall time in serve(), and
+        ``waiting_s``, the part of it spent waiting for a message. Their difference is the
+        learner's own work; mostly waiting means the simulators set the pace."""
+        stats = {key: round(value, 3) if isinstance(value, float) else value
+                 for key, value in sorted(self.stats.items())}
+        path.write_text(json.dumps(stats, indent=2) + "\n")
 
     # -- every message in gets one message out ---------------------------------------------
 

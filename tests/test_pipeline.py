@@ -50,6 +50,8 @@ def test_run_records_every_episode_from_both_simulators(two_sim_run):
     assert summary["episodes"] == 6
     stats = json.loads((two_sim_run / "stats.json").read_text())
     assert stats["episodes_finished"] == 6 and not any(k.startswith("errors") for k in stats)
+    # The serving clock holds the waits for the simulators and the learner's own work.
+    assert 0 < stats["waiting_s"] < stats["serving_s"]
 
 
 def test_replay_verify_passes_on_the_two_simulator_log(two_sim_run):
