@@ -87,6 +87,10 @@ def test_wilson_interval_matches_known_values():
     low, high = wilson_interval(500, 500)
     assert high == 1.0 and low == pytest.approx(0.99237, abs=1e-5)
     assert wilson_interval(0, 4) == pytest.approx((0.0, 0.4899), abs=1e-4)
+    for trials in (4, 20, 500):  # the interval holds the rate exactly, for the figures' whiskers
+        for successes in range(trials + 1):
+            low, high = wilson_interval(successes, trials)
+            assert low <= successes / trials <= high
 
 
 @pytest.mark.timeout(3 * STUDY_DEADLINE_S)  # four study runs; each wait has its own deadline

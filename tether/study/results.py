@@ -55,7 +55,8 @@ def wilson_interval(successes: int, trials: int, z: float = Z_95) -> tuple[float
     denominator = 1 + z * z / trials
     centre = (p + z * z / (2 * trials)) / denominator
     half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denominator
-    return max(0.0, centre - half), min(1.0, centre + half)
+    # At 0 % the bounds meet p exactly only in exact arithmetic; rounding left 4e-19 above it.
+    return max(0.0, min(p, centre - half)), min(1.0, max(p, centre + half))
 
 
 def cell_dir(out: Path, cell: Cell | str) -> Path:
