@@ -112,6 +112,22 @@ def test_k_episodes_then_sigkill_then_resume_equals_2k_episodes_bit_for_bit(tmp_
     assert events.count("resumed") == 1 and events.count("joined") == 2
 
 
+def test_a_resume_point_whose_replay_chunks_are_lost_is_refused_with_the_reason(tmp_path):
+    """Files lost under a run (a restored copy, a full disk's cleanup): the launcher and a study
+    reading its last line say what the learner found, not only its exit status."""
+    run_dir = tmp_path / "run"
+    kill_after_first_resume_point(run_dir, "--config", "configs/ddqn.yaml", *TINY)
+    for chunk in (run_dir / "checkpoints" / "replay").iterdir():
+        chunk.unlink()
+    result = tether("run", "--resume", str(run_dir), check=False)
+    assert result.returncode != 0 and "Traceback" not in result.stderr
+    reason = result.stderr.strip().splitlines()[-1]
+    assert "learner exited with status 2 before binding: " in reason
+    assert "replay chunk unreadable or does not fit (FileNotFoundError" in reason
+    failed = [e for e in map(json.loads, (run_dir / "events.jsonl").open()) if e["event"] == "failed"]
+    assert len(failed) == 1 and "replay chunk unreadable" in failed[0]["error"]
+
+
 def test_resume_keeps_the_runs_config_and_names_what_it_refuses(tmp_path):
     missing = tether("learn", "--resume", str(tmp_path / "nothing"), check=False)
     assert missing.returncode == 2 and "no config.yaml there" in missing.stderr

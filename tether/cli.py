@@ -251,13 +251,26 @@ def _cmd_learn(args: argparse.Namespace) -> int:
         summary = learn(config, run_dir, resume=bool(args.resume))
     except CheckpointError as err:
         print(f"tether learn: {err}", file=sys.stderr)
+        _record_failure(run_dir, err)
         return 2
     except StorageError as err:
         print(f"tether learn: {err}\n  the last resume point is intact: make room, then continue "
               f"with `tether learn --resume {run_dir}`", file=sys.stderr)
+        _record_failure(run_dir, err)
         return 2
     print(f"learner: done, {json.dumps(summary)}", flush=True)
     return 0
+
+
+def _record_failure(run_dir: Path, err: Exception) -> None:
+    """A ``failed`` event in the run's events.jsonl, so whoever launched the learner (tether run,
+    a study) can say why it stopped, not only its exit status."""
+    from learner.records import EventWriter
+
+    if run_dir.is_dir():
+        events = EventWriter(run_dir)
+        events.write("failed", error=str(err))
+        events.close()
 
 
 def _cmd_sim(args: argparse.Namespace) -> int:

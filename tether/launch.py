@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from learner.config import SimulatorPlan, load_config, resumed_config
+from learner.records import read_events
 from learner.run_dir import ENDPOINT_FILE
 from tether.affinity import PinningError, Placement, pin, this_machine
 from tether.lifetime import end_with_parent
@@ -67,12 +68,13 @@ def launch(learner_args: list[str], run_dir: Path, sims: SimulatorPlan,
     pinned to its share of ``cpus`` when given; the simulators wait ``reply_timeout_s`` for
     an answer (their own default when None)."""
     children: dict[str, subprocess.Popen] = {}
+    started = time.time()
     try:
         endpoint_file = run_dir / ENDPOINT_FILE
         stale = _identity(endpoint_file)  # a resumed run's old file, until the learner replaces it
         children["learner"] = _start([sys.executable, "-m", "learner", *learner_args],
                                      cpus and cpus.learner)
-        endpoint = _wait_for_endpoint(endpoint_file, children["learner"], stale)
+        endpoint = _wait_for_endpoint(run_dir, children["learner"], stale, started)
 
         def start_sim(name: str) -> subprocess.Popen:
             waits = [] if reply_timeout_s is None else ["--reply-timeout", str(reply_timeout_s)]
@@ -81,7 +83,7 @@ def launch(learner_args: list[str], run_dir: Path, sims: SimulatorPlan,
 
         for k in range(sims.processes):
             children[f"sim-{k}"] = start_sim(f"sim-{k}")
-        _supervise(children, start_sim, sims.restarts)
+        _supervise(children, start_sim, sims.restarts, run_dir, started)
     except KeyboardInterrupt:
         # Ctrl-C reached the children too (one process group): let them unwind first.
         _stop(children.values(), grace_s=STOP_WAIT_S)
@@ -108,22 +110,38 @@ def _identity(path: Path) -> tuple[int, int] | None:
     return status.st_ino, status.st_mtime_ns
 
 
-def _wait_for_endpoint(path: Path, learner: subprocess.Popen, stale: tuple[int, int] | None) -> str:
+def _wait_for_endpoint(run_dir: Path, learner: subprocess.Popen, stale: tuple[int, int] | None,
+                       started: float) -> str:
+    path = run_dir / ENDPOINT_FILE
     deadline = time.monotonic() + ENDPOINT_WAIT_S
     while time.monotonic() < deadline:
         found = _identity(path)
         if found is not None and found != stale:
             return path.read_text().strip()
         if learner.poll() is not None:
-            raise LaunchError(f"learner exited with status {learner.returncode} before binding")
+            raise _learner_exit(learner, run_dir, started, " before binding")
         time.sleep(POLL_S)
     raise LaunchError(f"learner did not bind within {ENDPOINT_WAIT_S:.0f} s")
+
+
+def _learner_exit(learner: subprocess.Popen, run_dir: Path, started: float,
+                  when: str = "") -> LaunchError:
+    """The learner's exit status, and why where it said so: its ``failed`` event in the run's
+    events.jsonl (tether.cli) since this launch ``started``."""
+    try:
+        failures = [e for e in read_events(run_dir) if e["event"] == "failed" and e["time"] >= started]
+    except (OSError, ValueError):  # no run directory, or a line cut short by a crash
+        failures = []
+    why = f": {failures[-1]['error']}" if failures else ""
+    return LaunchError(f"learner exited with status {learner.returncode}{when}{why}")
 
 
 def _supervise(
     children: dict[str, subprocess.Popen],
     start_sim: Callable[[str], subprocess.Popen],
     restarts: int,
+    run_dir: Path,
+    started: float,
 ) -> None:
     learner = children["learner"]
     restarts_left = {name: restarts for name in children if name != "learner"}
@@ -144,7 +162,7 @@ def _supervise(
             del due[name]
         time.sleep(POLL_S)
     if learner.returncode != 0:
-        raise LaunchError(f"learner exited with status {learner.returncode}")
+        raise _learner_exit(learner, run_dir, started)
     deadline = time.monotonic() + SIM_EXIT_WAIT_S
     for name, child in children.items():
         try:
