@@ -9,12 +9,14 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
 import yaml
 
 from tests.conftest import ROOT, tether
+from tether.study.engine import Unit, reserved_cpus
 from tether.study.results import wilson_interval
 from tether.study.spec import StudyError, cells, load_study, matching, parse_study
 
@@ -50,6 +52,16 @@ def test_shared_cells_and_points_are_trained_and_tested_once():
     assert [p.name for p, _, _ in gate.points] == ["4r-gate4"]
     assert [c.name for c in matching(list(found.values()), ["ddqn-*", "*-gate"])] == [
         "dqn-4r-gate", *(f"ddqn-{k}" for k in PAPER_KINDS), "ddpg-4r-gate", "td3-4r-gate"]
+
+
+def test_a_training_unit_reserves_its_processes_and_a_test_one_cpu():
+    """A test's learner and simulator take strict turns, so two tests share a 2-core machine."""
+    study, _ = load_study(ROOT / "configs/studies/paper.yaml")
+    cell = next(c for c in cells(study) if c.name == "td3-4r-open")
+    two_sims = cell.overrides | {"sims.processes": 2}
+    assert reserved_cpus(ROOT, Unit(cell)) == 2  # the learner and its one simulator
+    assert reserved_cpus(ROOT, Unit(replace(cell, overrides=two_sims))) == 3
+    assert {reserved_cpus(ROOT, Unit(cell, point)) for point, _, _ in cell.points} == {1}
 
 
 def test_several_seeds_name_their_cells():

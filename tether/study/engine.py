@@ -89,6 +89,13 @@ def run_study(study_path: Path, out: Path, only: list[str] | None = None,
         ray.shutdown()
 
 
+def reserved_cpus(out: Path, unit: Unit) -> int:
+    """The CPUs a unit's task reserves: for training one for the learner and one for each
+    simulator (the learner updates while they step); one for a test, whose learner and
+    simulator take strict turns."""
+    return 1 if unit.point is not None else 1 + cell_config(out, unit.cell).sims.processes
+
+
 def run_unit(out: str, unit_args: list[str], log: str) -> dict[str, Any]:
     """The Ray task: run one unit as a child process group, logging to ``log``."""
     _event(Path(out), "started", unit=" ".join(unit_args))
@@ -202,10 +209,7 @@ class _Driver:
         return bool(self.pending)
 
     def _cpus(self, unit: Unit) -> int:
-        """A training run's learner and simulators, a test's learner and one simulator; at
-        most the whole cluster."""
-        wanted = 2 if unit.point is not None else 1 + cell_config(self.out, unit.cell).sims.processes
-        return min(wanted, self.total_cpus)
+        return min(reserved_cpus(self.out, unit), self.total_cpus)
 
     def _finished(self, unit: Unit, ref: Any) -> None:
         try:
