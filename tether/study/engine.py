@@ -245,14 +245,13 @@ class _Driver:
         done = sum(1 for c in self.cells if self._cell_complete(c))
         failed = sum(1 for c in self.cells if failure(self.out, c))
         scale = measured_scale(self.out, self.out, self.study, self.cells)
-        left = sum(estimate_s(self.out, self.study, u.cell, u.point)
-                   * scale.get("train" if u.point is None else "test", 1.0)
-                   for u in [*self.pending.values(), *self.waiting])
-        parallel = max(1, self.total_cpus // 2)
+        cpu_s = sum(estimate_s(self.out, self.study, u.cell, u.point) * self._cpus(u)
+                    * scale.get("train" if u.point is None else "test", 1.0)
+                    for u in [*self.pending.values(), *self.waiting])
         print(f"study {self.study.name}: cells {done} done, {len(running)} running, "
               f"{len(queued)} queued, {failed} failed; {self.units_done} units done this run; "
               f"elapsed {_clock(time.monotonic() - self.started_at)}, "
-              f"about {_clock(left / parallel)} left", flush=True)
+              f"about {_clock(cpu_s / self.total_cpus)} left", flush=True)
 
     def _started_cells(self) -> set[str]:
         """Cells with a unit whose task has begun (its `started` event), since this run began."""
