@@ -12,6 +12,8 @@ from typing import Any
 import numpy as np
 
 NOT_RUN = "not run yet"
+LOW_BAR = 5.0
+"""Bars below this many percent get their value written above them."""
 
 
 def _pyplot():
@@ -77,6 +79,13 @@ def resilience_bars(out: Path, rows: list[dict[str, Any]], methods: list[str],
             x = np.arange(len(groups)) + (k - (len(test_failures) - 1) / 2) * width
             ax.bar(x, heights, width, color=colours[k], label=f"{test * 100:g} % failing in test",
                    yerr=[low, high], capsize=2, error_kw={"linewidth": 0.8})
+            for where, height in zip(x, heights, strict=True):
+                if height < LOW_BAR:  # a bar too short to see is still a measurement
+                    ax.text(where, height + 2.5, f"{height:.0f}", ha="center", fontsize=6)
+        for g, (method, trained) in enumerate(groups):
+            if not any((method, robots, trained, test) in found for test in test_failures):
+                ax.text(g, 50, NOT_RUN, ha="center", va="center", rotation=90, fontsize=7,
+                        color="0.45")
         ax.set_xticks(range(len(groups)),
                       [f"{m.upper()}\ntrained {f * 100:g} %" for m, f in groups], fontsize=8)
         ax.set_xlim(-0.5, len(groups) - 0.5)
