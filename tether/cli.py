@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import signal
 import sys
@@ -268,9 +269,10 @@ def _record_failure(run_dir: Path, err: Exception) -> None:
     from learner.records import EventWriter
 
     if run_dir.is_dir():
-        events = EventWriter(run_dir)
-        events.write("failed", error=str(err))
-        events.close()
+        with contextlib.suppress(OSError):  # a full disk may refuse it too: stderr has the reason
+            events = EventWriter(run_dir)
+            events.write("failed", error=str(err))
+            events.close()
 
 
 def _cmd_sim(args: argparse.Namespace) -> int:
