@@ -145,14 +145,20 @@ def test_a_killed_study_continues_without_training_a_cell_twice(tmp_path):
     assert (out / "report.md").stat().st_mtime_ns > report_before
     assert "redrew" in tether("study", "--report", str(out)).stdout
 
-    # A fresh checkout holds only the committed results.json and models: nothing is redone.
+    # A fresh checkout holds only the committed results.json and models: nothing is trained or
+    # tested again; only the episodes the trajectory figures draw are recorded again.
     seeded = tmp_path / "seeded"
     (seeded / "models").mkdir(parents=True)
     for model in (out / "models").glob("*.pt"):
         (seeded / "models" / model.name).write_bytes(model.read_bytes())
     (seeded / "results.json").write_text((out / "results.json").read_text())
     continued = tether("study", "configs/studies/smoke.yaml", "--out", str(seeded), timeout=300)
-    assert "8 finished units read back" in continued.stdout and not _events(seeded)
+    assert "8 finished units read back" in continued.stdout
+    recorded = {f"record {path.parent.parent.name} {path.stem}"
+                for path in out.glob("cells/*/tests/*.json") if "log" in json.loads(path.read_text())}
+    assert recorded and {e["unit"] for e in _events(seeded) if e["event"] == "started"} == recorded
+    point = json.loads((seeded / "cells/ddqn-2r-open/tests/2r-cyl1.json").read_text())
+    assert point["log_matches_test"] is None and (seeded / point["log"]).is_file()
     assert json.loads((seeded / "results.json").read_text())["rows"] == results["rows"]
 
 

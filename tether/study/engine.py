@@ -17,7 +17,7 @@ import signal
 import subprocess
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -47,25 +47,30 @@ STOP_WAIT_S = 15.0
 
 @dataclass(frozen=True)
 class Unit:
-    """One piece of work: train a cell, or test it at one point."""
+    """One piece of work: train a cell, test it at one point, or only record a tested point's
+    first episodes (tether.study.units)."""
 
     cell: Cell
     point: TestPoint | None = None
     attempt: int = 0
+    record_only: bool = False
+
+    @property
+    def kind(self) -> str:
+        return "train" if self.point is None else "record" if self.record_only else "test"
 
     @property
     def label(self) -> str:
-        return f"train {self.cell.name}" if self.point is None else \
-            f"test {self.cell.name} at {self.point.name}"
+        where = "" if self.point is None else f" at {self.point.name}"
+        return f"{self.kind} {self.cell.name}{where}"
 
     @property
     def args(self) -> list[str]:
-        return ["train", self.cell.name] if self.point is None else \
-            ["test", self.cell.name, self.point.name]
+        return [self.kind, self.cell.name, *([] if self.point is None else [self.point.name])]
 
     @property
     def log_name(self) -> str:
-        return "train.log" if self.point is None else f"test-{self.point.name}.log"
+        return "train.log" if self.point is None else f"{self.kind}-{self.point.name}.log"
 
 
 def run_study(study_path: Path, out: Path, only: list[str] | None = None,
@@ -189,9 +194,12 @@ class _Driver:
         if trained(self.out, cell) is None:
             self.waiting.append(Unit(cell))
             return
-        for point, _, _ in cell.points:
-            if tested(self.out, cell, point) is None:
+        for point, _, record in cell.points:
+            result = tested(self.out, cell, point)
+            if result is None:
                 self.waiting.append(Unit(cell, point))
+            elif record and not (result.get("log") and (self.out / result["log"]).is_file()):
+                self.waiting.append(Unit(cell, point, record_only=True))  # read back, no episodes
 
     def _fill(self) -> bool:
         """Submit waiting units, tests first and in cell order, while they fit; False once
@@ -226,7 +234,7 @@ class _Driver:
         elif unit.attempt < self.study.retries:
             print(f"  retry   {unit.label}: {outcome['error']}", flush=True)
             _event(self.out, "retry", unit=" ".join(unit.args), error=outcome["error"])
-            self.waiting.append(Unit(unit.cell, unit.point, unit.attempt + 1))
+            self.waiting.append(replace(unit, attempt=unit.attempt + 1))
         else:
             print(f"  failed  {unit.label}: {outcome['error']}", flush=True)
             _event(self.out, "failed", unit=" ".join(unit.args), error=outcome["error"])
@@ -245,13 +253,16 @@ class _Driver:
         done = sum(1 for c in self.cells if self._cell_complete(c))
         failed = sum(1 for c in self.cells if failure(self.out, c))
         scale = measured_scale(self.out, self.out, self.study, self.cells)
-        cpu_s = sum(estimate_s(self.out, self.study, u.cell, u.point) * self._cpus(u)
-                    * scale.get("train" if u.point is None else "test", 1.0)
+        cpu_s = sum(self._estimate_s(u) * self._cpus(u) * scale.get(u.kind, 1.0)
                     for u in [*self.pending.values(), *self.waiting])
         print(f"study {self.study.name}: cells {done} done, {len(running)} running, "
               f"{len(queued)} queued, {failed} failed; {self.units_done} units done this run; "
               f"elapsed {_clock(time.monotonic() - self.started_at)}, "
               f"about {_clock(cpu_s / self.total_cpus)} left", flush=True)
+
+    def _estimate_s(self, unit: Unit) -> float:
+        kept = unit.cell.kept_episodes(unit.point) if unit.record_only else None
+        return estimate_s(self.out, self.study, unit.cell, unit.point, kept)
 
     def _started_cells(self) -> set[str]:
         """Cells with a unit whose task has begun (its `started` event), since this run began."""

@@ -166,6 +166,10 @@ class Cell:
     def kind(self) -> str:
         return f"{self.robots}r-{self.condition}"
 
+    def kept_episodes(self, point: TestPoint) -> int:
+        """How many of ``point``'s first test episodes are kept as message logs."""
+        return next(kept for p, _, kept in self.points if p == point)
+
 
 class StudyError(ConfigError):
     """A study file the runner cannot use; the message names the key."""

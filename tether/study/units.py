@@ -6,7 +6,9 @@ A unit is what a researcher would run by hand, and the engine only places units:
   validation seeds, the chosen model copied to ``models/CELL.pt``;
 - ``test``: `tether eval` of that model at one test point on the fixed test seeds, and, where
   an experiment draws trajectories, the first episodes again with message logs (the same seeds,
-  so the same episodes: the unit checks that they end the same way).
+  so the same episodes: the unit checks that they end the same way);
+- ``record``: those message logs alone, for a point whose result was read back from a
+  committed results.json without its episodes.
 
 A unit's result is its file (tether.study.results), written last and atomically, so a unit
 killed at any moment is simply run again.
@@ -44,6 +46,7 @@ from tether.study.results import (
     model_path,
     point_file,
     read_json,
+    tested,
     write_json,
 )
 from tether.study.spec import Cell, Study, TestPoint, cells
@@ -94,27 +97,51 @@ def training_wall_s(run_dir: Path) -> float:
 
 def test(out: Path, study: Study, cell: Cell, point: TestPoint, record: int) -> dict[str, Any]:
     """Test the cell's model at ``point``; keep message logs of ``record`` episodes."""
-    here = cell_dir(out, cell) / TESTS_DIR
-    world = cell_config(out, cell).world  # the cell's own config: no run directory needed
-    episodes = {"robots": point.robots, "scenario": point.scenario, "obstacles": point.obstacles,
-                "gate_opening_m": point.gate_opening_m, "failure_max_fraction": point.failures}
     count = study.test_episodes
     started = time.monotonic()
-    run_dir = _fresh(here / point.name)
-    summary = evaluate_checkpoint(model_path(out, cell), world, episodes, count, "test", run_dir,
+    run_dir = _fresh(cell_dir(out, cell) / TESTS_DIR / point.name)
+    summary = evaluate_checkpoint(model_path(out, cell), cell_config(out, cell).world,
+                                  _test_episodes(point), count, "test", run_dir,
                                   **{"sims.envs": min(study.test_envs, count)})
     result = {key: summary[key] for key in ("episodes", "successes", "success_rate", "mean_ticks")}
     result["wall_s"] = round(time.monotonic() - started, 1)
     result["provenance"] = provenance()
     if record:
-        log_dir = _fresh(here / f"{point.name}-log")
-        log = record_log(checkpoint_overrides(model_path(out, cell), world, episodes, count, "test",
-                                              **{"sims.envs": min(study.test_envs, record)}),
-                         None, log_dir, min(record, count))
-        result["log"] = str(log.relative_to(out))
+        result["log"], log_dir = _record(out, study, cell, point, record)
         result["log_matches_test"] = same_outcomes(log_dir, run_dir)
     write_json(point_file(out, cell, point), result)
     return result
+
+
+def record(out: Path, study: Study, cell: Cell, point: TestPoint, count: int) -> dict[str, Any]:
+    """Keep message logs of the first ``count`` test episodes of a point tested elsewhere: a
+    directory seeded from results.json holds the point's figures but not its episodes. The
+    same seeds and a greedy policy give the same episodes; with the test's own episodes not
+    here to compare, ``log_matches_test`` is None."""
+    result = tested(out, cell, point)
+    if result is None:
+        raise ConfigError(f"{cell.name} is not tested at {point.name} yet: nothing to record")
+    result["log"], _ = _record(out, study, cell, point, count)
+    result["log_matches_test"] = None
+    write_json(point_file(out, cell, point), result)
+    return result
+
+
+def _record(out: Path, study: Study, cell: Cell, point: TestPoint, count: int) -> tuple[str, Path]:
+    """Message logs of the point's first ``count`` test episodes; their path in ``out`` and
+    their run directory."""
+    log_dir = _fresh(cell_dir(out, cell) / TESTS_DIR / f"{point.name}-log")
+    overrides = checkpoint_overrides(model_path(out, cell), cell_config(out, cell).world,
+                                     _test_episodes(point), study.test_episodes, "test",
+                                     **{"sims.envs": min(study.test_envs, count)})
+    log = record_log(overrides, None, log_dir, min(count, study.test_episodes))
+    return str(log.relative_to(out)), log_dir
+
+
+def _test_episodes(point: TestPoint) -> dict[str, Any]:
+    """The test point as the ``episodes`` section of a run config."""
+    return {"robots": point.robots, "scenario": point.scenario, "obstacles": point.obstacles,
+            "gate_opening_m": point.gate_opening_m, "failure_max_fraction": point.failures}
 
 
 def _fresh(run_dir: Path) -> Path:
@@ -127,7 +154,7 @@ def _fresh(run_dir: Path) -> Path:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m tether.study.units", description=__doc__)
     parser.add_argument("out", type=Path, help="the study directory")
-    parser.add_argument("unit", choices=["train", "test"])
+    parser.add_argument("unit", choices=["train", "test", "record"])
     parser.add_argument("cell")
     parser.add_argument("point", nargs="?", help="test: the test point's name")
     args = parser.parse_args(argv)
@@ -140,9 +167,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.unit == "train":
             train(args.out, study, cell)
             return 0
-        for point, _, record in cell.points:
+        for point, _, kept in cell.points:
             if point.name == args.point:
-                test(args.out, study, cell, point, record)
+                (record if args.unit == "record" else test)(args.out, study, cell, point, kept)
                 return 0
     except (LaunchError, ConfigError, StorageError, OSError) as err:
         print(f"tether study: {' '.join(sys.argv[2:] if argv is None else argv[1:])}: {err}",
