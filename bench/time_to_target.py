@@ -42,7 +42,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from learner.atomic import write_text_atomically
 from learner.config import load_config
+from learner.provenance import provenance
 from learner.records import read_events, read_records
 from learner.run_dir import CHECKPOINT_DIR
 from tether.evaluate import evaluate, validate
@@ -286,6 +288,7 @@ def main(argv: list[str] | None = None) -> None:
         parser.error(f"no such config: {', '.join(missing)}")
     budget_s = 120.0 if args.quick else args.budget_min * 60
     seeds = range(1 if args.quick else args.seeds)
+    made_by = provenance()  # the code that runs, taken before anything can change under it
     print(f"tether time to {TARGET:.0%} validation success: open arena, 4 robots, "
           f"{args.validation_episodes} validation episodes a checkpoint")
     baseline = baseline_validation(args.validation_episodes)
@@ -320,9 +323,10 @@ def main(argv: list[str] | None = None) -> None:
             print(f"{method}: paper mode takes {paper / throughput:.2f}x the time of "
                   "throughput mode (medians)")
     if args.out:
-        args.out.write_text(json.dumps({"baseline_validation": baseline, "target": TARGET,
-                                        "seeds": list(seeds), "summary": summaries,
-                                        "results": results}, indent=2) + "\n")
+        write_text_atomically(args.out, json.dumps(
+            {"provenance": made_by, "baseline_validation": baseline, "target": TARGET,
+             "seeds": list(seeds), "summary": summaries, "results": results},
+            indent=2) + "\n")
 
 
 if __name__ == "__main__":

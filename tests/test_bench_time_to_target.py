@@ -142,3 +142,17 @@ def test_a_mode_without_the_methods_config_is_refused_by_name(tmp_path, monkeypa
     assert stop.value.code == 2
     assert capsys.readouterr().err.splitlines()[-1].endswith(
         f"no such config: {tmp_path}/td3-fast.yaml")
+
+
+def test_the_results_file_names_the_code_and_machine_that_made_it(tmp_path, monkeypatch):
+    def fake_measure(method, mode, seed, *_):
+        return {"method": method, "mode": mode, "seed": seed, "reached": True, "minutes": 1.0 + seed,
+                "episodes": 60, "env_ticks": 1000, "trained_min": 2.0, "stopped_by": "window"}
+
+    monkeypatch.setattr(time_to_target, "baseline_validation", lambda episodes: 1.0)
+    monkeypatch.setattr(time_to_target, "measure", fake_measure)
+    out = tmp_path / "ttt.json"
+    time_to_target.main(["--methods", "dqn", "--modes", "fast", "--seeds", "3", "--out", str(out)])
+    written = json.loads(out.read_text())
+    assert written["provenance"]["code"]["commit"] and written["provenance"]["machine"]["cores"]
+    assert written["summary"][0]["minutes"] == {"median": 2.0, "min": 1.0, "max": 3.0}
