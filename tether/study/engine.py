@@ -253,16 +253,13 @@ class _Driver:
         done = sum(1 for c in self.cells if self._cell_complete(c))
         failed = sum(1 for c in self.cells if failure(self.out, c))
         scale = measured_scale(self.out, self.out, self.study, self.cells)
-        cpu_s = sum(self._estimate_s(u) * self._cpus(u) * scale.get(u.kind, 1.0)
+        cpu_s = sum(estimate_s(self.out, self.study, u.cell, u.point, u.record_only)
+                    * self._cpus(u) * scale.get(u.kind, 1.0)
                     for u in [*self.pending.values(), *self.waiting])
         print(f"study {self.study.name}: cells {done} done, {len(running)} running, "
               f"{len(queued)} queued, {failed} failed; {self.units_done} units done this run; "
               f"elapsed {_clock(time.monotonic() - self.started_at)}, "
               f"about {_clock(cpu_s / self.total_cpus)} left", flush=True)
-
-    def _estimate_s(self, unit: Unit) -> float:
-        kept = unit.cell.kept_episodes(unit.point) if unit.record_only else None
-        return estimate_s(self.out, self.study, unit.cell, unit.point, kept)
 
     def _started_cells(self) -> set[str]:
         """Cells with a unit whose task has begun (its `started` event), since this run began."""

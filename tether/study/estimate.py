@@ -18,15 +18,16 @@ from tether.study.spec import Cell, Study, TestPoint
 
 
 def estimate_s(root: Path, study: Study, cell: Cell, point: TestPoint | None,
-               episodes: int | None = None) -> float:
-    """Seconds to train and select ``cell`` (``point`` None) or to test it at ``point`` (on
-    ``episodes``, the study's test episodes unless given); training configs are read relative
-    to ``root``."""
+               record_only: bool = False) -> float:
+    """Seconds to train and select ``cell`` (``point`` None), to test it at ``point``, or with
+    ``record_only`` to record the point's kept episodes alone; training configs are read
+    relative to ``root``."""
     config = cell_config(root, cell)
     rates = study.estimate
     episode_ticks = config.world.max_ticks * rates.episode_length
     if point is not None:
-        robot_ticks = (episodes or study.test_episodes) * episode_ticks * point.robots
+        episodes = cell.kept_episodes(point) if record_only else study.test_episodes
+        robot_ticks = episodes * episode_ticks * point.robots
         return rates.launch_s + robot_ticks / rates.test_robot_ticks_per_s
     env_ticks = config.episodes.count * episode_ticks
     per_tick_s = (cell.robots / rates.sim_robot_ticks_per_s
@@ -60,10 +61,9 @@ def measured_scale(out: Path, root: Path, study: Study, found: list[Cell]) -> di
         target = next((p for p, _, _ in cell.points if [p.name] == point), None) if cell else None
         if cell is None or (point and target is None):
             continue
-        kept = cell.kept_episodes(target) if kind == "record" else None
         actual, estimated = spent.setdefault(kind, [0.0, 0.0])
         spent[kind] = [actual + event["wall_s"],
-                       estimated + estimate_s(root, study, cell, target, kept)]
+                       estimated + estimate_s(root, study, cell, target, kind == "record")]
     return {kind: actual / estimated for kind, (actual, estimated) in spent.items() if estimated}
 
 

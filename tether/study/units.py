@@ -95,8 +95,8 @@ def training_wall_s(run_dir: Path) -> float:
     return round(total + ((last - started) if started is not None and last is not None else 0.0), 1)
 
 
-def test(out: Path, study: Study, cell: Cell, point: TestPoint, record: int) -> dict[str, Any]:
-    """Test the cell's model at ``point``; keep message logs of ``record`` episodes."""
+def test(out: Path, study: Study, cell: Cell, point: TestPoint, kept: int) -> dict[str, Any]:
+    """Test the cell's model at ``point``; keep message logs of its first ``kept`` episodes."""
     count = study.test_episodes
     started = time.monotonic()
     run_dir = _fresh(cell_dir(out, cell) / TESTS_DIR / point.name)
@@ -106,8 +106,8 @@ def test(out: Path, study: Study, cell: Cell, point: TestPoint, record: int) -> 
     result = {key: summary[key] for key in ("episodes", "successes", "success_rate", "mean_ticks")}
     result["wall_s"] = round(time.monotonic() - started, 1)
     result["provenance"] = provenance()
-    if record:
-        result["log"], log_dir = _record(out, study, cell, point, record)
+    if kept:
+        result["log"], log_dir = _record(out, study, cell, point, kept)
         result["log_matches_test"] = same_outcomes(log_dir, run_dir)
     write_json(point_file(out, cell, point), result)
     return result
