@@ -23,8 +23,13 @@ $(BIN)/tether: pyproject.toml
 run: $(BIN)/tether
 	$(BIN)/python -m tether.first_run --config $(CONFIG)
 
+# Two workers: the suite's integration tests spend much of their time waiting on the processes
+# they start, so two of them share 2 cores; worksteal keeps the long study tests from ending
+# the run alone.
+TEST_WORKERS ?= 2
+
 test: $(BIN)/tether
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist worksteal
 
 bench: $(BIN)/tether
 	$(BIN)/python -m bench.all

@@ -110,8 +110,11 @@ def test_a_killed_study_continues_without_training_a_cell_twice(tmp_path):
     out = tmp_path / "smoke"
     driver = _start_study("configs/studies/smoke.yaml", out)
     try:
-        _wait_for(lambda: any(e["event"] == "done" and e["unit"] == "train ddqn-2r-open"
-                              for e in _events(out)), driver, "the first cell's training")
+        # Killed while the first cell's two first tests run (their learners and simulators up,
+        # Ray's workers connected, none still booting: a booting one outlives its dead raylet
+        # until its registration times out).
+        _wait_for(lambda: sum(e["event"] == "started" and e["unit"].startswith("test ddqn-2r-open")
+                              for e in _events(out)) >= 2, driver, "the first cell's tests")
         driver.send_signal(signal.SIGKILL)  # the driver only: Ray, units and runs must follow
         driver.wait(timeout=30)
     finally:
