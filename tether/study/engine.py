@@ -250,7 +250,8 @@ class _Driver:
     def _show_progress(self) -> None:
         running = {u.cell.name for u in self.pending.values()} & self._started_cells()
         queued = {u.cell.name for u in [*self.pending.values(), *self.waiting]} - running
-        done = sum(1 for c in self.cells if self._cell_complete(c))
+        done = sum(1 for c in self.cells  # a cell with a record unit left is not done yet
+                   if self._cell_complete(c) and c.name not in running | queued)
         failed = sum(1 for c in self.cells if failure(self.out, c))
         scale = measured_scale(self.out, self.out, self.study, self.cells)
         cpu_s = sum(estimate_s(self.out, self.study, u.cell, u.point, u.record_only)
