@@ -7,6 +7,7 @@ checkpoints and the resume point, the message log, the server's stats and a summ
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 from learner.atomic import StorageError
@@ -26,6 +27,22 @@ STATS_FILE = "stats.json"
 PROVENANCE_FILE = "provenance.json"
 """The commit, versions, machine and config hash of the learner that made the run
 (learner.provenance); rewritten when a resumed run starts again."""
+
+
+def new_run_dir(parent: Path, stem: str) -> Path:
+    """A default run directory, ``parent/STEM-YYYYmmdd-HHMMSS``, created here and now so that
+    two commands started in the same second do not share one (the second gets ``...-2``)."""
+    name = f"{stem}-{time.strftime('%Y%m%d-%H%M%S')}"
+    for suffix in ("", *(f"-{k}" for k in range(2, 100))):
+        candidate = parent / f"{name}{suffix}"
+        try:
+            candidate.mkdir(parents=True)
+        except FileExistsError:
+            continue
+        except OSError as err:
+            raise StorageError(f"{candidate}: {err.strerror or err}") from None
+        return candidate
+    raise StorageError(f"{parent} holds {name} and 98 more like it; choose a --run-dir")
 
 
 def prepare_run_dir(run_dir: Path) -> None:

@@ -6,9 +6,11 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import time
 
 import yaml
 
+from learner.run_dir import new_run_dir
 from tests.conftest import ROOT
 
 TINY = {"name": "tiny", "seed": 0, "policy": "dqn", "message_log": False, "progress_bar": False,
@@ -56,3 +58,11 @@ def test_the_default_run_directory_is_under_the_configs_runs_dir(tmp_path):
     [line] = result.stderr.strip().splitlines()
     assert line.startswith(f"python -m tether.first_run: {tmp_path / 'blocker' / 'runs'}/tiny-")
     assert line.endswith(": Not a directory")
+
+
+def test_default_run_directories_made_in_the_same_second_are_distinct(tmp_path, monkeypatch):
+    monkeypatch.setattr(time, "strftime", lambda _format: "20261221-120000")
+    made = [new_run_dir(tmp_path / "runs", "eval") for _ in range(3)]
+    assert [path.name for path in made] == ["eval-20261221-120000", "eval-20261221-120000-2",
+                                            "eval-20261221-120000-3"]
+    assert all(path.is_dir() and not any(path.iterdir()) for path in made)

@@ -7,7 +7,6 @@ import contextlib
 import json
 import signal
 import sys
-import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -16,7 +15,7 @@ import yaml
 
 from learner.atomic import StorageError, write_text_atomically
 from learner.config import ConfigError, ExperimentConfig, load_config, resumed_config
-from learner.run_dir import CONFIG_FILE, MESSAGE_LOG_FILE
+from learner.run_dir import CONFIG_FILE, MESSAGE_LOG_FILE, new_run_dir
 from protocol.log import MessageLogError
 from protocol.messages import PROTOCOL_VERSIONS
 from protocol.world import MAX_ATTACHED_ROBOTS
@@ -230,9 +229,10 @@ def _load(args: argparse.Namespace) -> tuple[ExperimentConfig, Path]:
                               "drop --config and --run-dir")
         return resumed_config(args.resume, _overrides(args.set)), args.resume
     config = load_config(args.config, _overrides(args.set))
-    run_dir = args.run_dir or Path(config.runs_dir) / f"{config.name}-{time.strftime('%Y%m%d-%H%M%S')}"
-    _check_new_run_dir(run_dir, f", or continue it with --resume {run_dir}")
-    return config, run_dir
+    if args.run_dir is None:
+        return config, new_run_dir(Path(config.runs_dir), config.name)
+    _check_new_run_dir(args.run_dir, f", or continue it with --resume {args.run_dir}")
+    return config, args.run_dir
 
 
 def _check_new_run_dir(run_dir: Path, hint: str = "", option: str = "--run-dir") -> None:
@@ -336,18 +336,19 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     # Refuse bad input before a learner and simulators start: the config, the directories,
     # the checkpoint.
     config = load_config(args.config, overrides)
-    run_dir = args.run_dir or Path(config.runs_dir) / f"eval-{time.strftime('%Y%m%d-%H%M%S')}"
-    _check_new_run_dir(run_dir)
+    if args.run_dir is not None:
+        _check_new_run_dir(args.run_dir)
     recorded = None if args.record is None else min(args.record_episodes or args.episodes,
                                                      args.episodes)
     if args.record is not None:
         _check_new_run_dir(args.record, option="--record")
         if (args.record / MESSAGE_LOG_FILE).exists():
             raise FileExistsError(f"{args.record / MESSAGE_LOG_FILE} exists; choose another --record")
-        if args.record.resolve() == run_dir.resolve():
+        if args.run_dir is not None and args.record.resolve() == args.run_dir.resolve():
             raise UsageError("--record DIR must differ from the evaluation's --run-dir")
     if args.checkpoint:
         check_checkpoint(Path(args.checkpoint))
+    run_dir = args.run_dir or new_run_dir(Path(config.runs_dir), "eval")
     if recorded == args.episodes:  # every episode: the evaluation itself keeps the log
         summary = evaluate(overrides, args.config, run_dir, log_dir=args.record)
     else:

@@ -19,7 +19,7 @@ from pathlib import Path
 
 from learner.config import LEARNING_POLICIES, ConfigError, load_config
 from learner.records import read_events
-from learner.run_dir import CHECKPOINT_DIR, SUMMARY_FILE
+from learner.run_dir import CHECKPOINT_DIR, SUMMARY_FILE, new_run_dir
 from tether.cli import guarded
 from tether.evaluate import (
     BEST_FILE,
@@ -91,9 +91,9 @@ def main(argv: list[str] | None = None) -> int:
 
 def _first_run_and_report(args: argparse.Namespace) -> int:
     config = load_config(args.config)
-    run_dir = args.run_dir or Path(config.runs_dir) / f"{config.name}-{time.strftime('%Y%m%d-%H%M%S')}"
-    if run_dir.exists():
-        raise FileExistsError(f"{run_dir} exists; choose another --run-dir")
+    if args.run_dir is not None and args.run_dir.exists():
+        raise FileExistsError(f"{args.run_dir} exists; choose another --run-dir")
+    run_dir = args.run_dir or new_run_dir(Path(config.runs_dir), config.name)
     done = first_run(args.config, run_dir, args.test_episodes)
     summary = done["summary"]
     print(f"\nTrained {done['model'].relative_to(run_dir)} in {done['trained_s'] / 60:.1f} min; "
