@@ -16,7 +16,7 @@ import pytest
 import yaml
 
 from tests.conftest import ROOT, tether
-from tether.study.engine import Unit, reserved_cpus
+from tether.study.engine import Unit, reserved_cpus, time_left_s
 from tether.study.results import wilson_interval
 from tether.study.spec import StudyError, cells, load_study, matching, parse_study
 
@@ -62,6 +62,12 @@ def test_a_training_unit_reserves_its_processes_and_a_test_one_cpu():
     assert reserved_cpus(ROOT, Unit(cell)) == 2  # the learner and its one simulator
     assert reserved_cpus(ROOT, Unit(replace(cell, overrides=two_sims))) == 3
     assert {reserved_cpus(ROOT, Unit(cell, point)) for point, _, _ in cell.points} == {1}
+
+
+def test_the_time_left_counts_down_while_a_unit_runs():
+    assert time_left_s(600.0, None) == 600.0  # not started: all of it
+    assert time_left_s(600.0, started=1_000.0, now=1_200.0) == 400.0
+    assert time_left_s(600.0, started=1_000.0, now=2_000.0) == 0.0  # over its estimate
 
 
 def test_several_seeds_name_their_cells():

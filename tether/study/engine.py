@@ -69,6 +69,11 @@ class Unit:
         return [self.kind, self.cell.name, *([] if self.point is None else [self.point.name])]
 
     @property
+    def event_name(self) -> str:
+        """How events.jsonl names the unit."""
+        return " ".join(self.args)
+
+    @property
     def log_name(self) -> str:
         return "train.log" if self.point is None else f"{self.kind}-{self.point.name}.log"
 
@@ -227,17 +232,17 @@ class _Driver:
         if outcome["ok"]:
             self.units_done += 1
             print(f"  done    {unit.label} ({outcome['wall_s'] / 60:.1f} min)", flush=True)
-            _event(self.out, "done", unit=" ".join(unit.args), wall_s=outcome["wall_s"])
+            _event(self.out, "done", unit=unit.event_name, wall_s=outcome["wall_s"])
             if unit.point is None:
                 self._queue_cell(unit.cell)
             self._write(report=self._cell_complete(unit.cell))
         elif unit.attempt < self.study.retries:
             print(f"  retry   {unit.label}: {outcome['error']}", flush=True)
-            _event(self.out, "retry", unit=" ".join(unit.args), error=outcome["error"])
+            _event(self.out, "retry", unit=unit.event_name, error=outcome["error"])
             self.waiting.append(replace(unit, attempt=unit.attempt + 1))
         else:
             print(f"  failed  {unit.label}: {outcome['error']}", flush=True)
-            _event(self.out, "failed", unit=" ".join(unit.args), error=outcome["error"])
+            _event(self.out, "failed", unit=unit.event_name, error=outcome["error"])
             self.failed.add(unit.cell.name)
             write_json(cell_dir(self.out, unit.cell) / FAILED_FILE,
                        {"unit": unit.label, "attempts": unit.attempt + 1, "error": outcome["error"]})
@@ -248,24 +253,26 @@ class _Driver:
             tested(self.out, cell, point) is not None for point, _, _ in cell.points)
 
     def _show_progress(self) -> None:
-        running = {u.cell.name for u in self.pending.values()} & self._started_cells()
+        started = self._started_units()
+        running = {u.cell.name for u in self.pending.values() if u.event_name in started}
         queued = {u.cell.name for u in [*self.pending.values(), *self.waiting]} - running
         done = sum(1 for c in self.cells  # a cell with a record unit left is not done yet
                    if self._cell_complete(c) and c.name not in running | queued)
         failed = sum(1 for c in self.cells if failure(self.out, c))
         scale = measured_scale(self.out, self.out, self.study, self.cells)
-        cpu_s = sum(estimate_s(self.out, self.study, u.cell, u.point, u.record_only)
-                    * self._cpus(u) * scale.get(u.kind, 1.0)
+        cpu_s = sum(time_left_s(estimate_s(self.out, self.study, u.cell, u.point, u.record_only)
+                                * scale.get(u.kind, 1.0), started.get(u.event_name)) * self._cpus(u)
                     for u in [*self.pending.values(), *self.waiting])
         print(f"study {self.study.name}: cells {done} done, {len(running)} running, "
               f"{len(queued)} queued, {failed} failed; {self.units_done} units done this run; "
               f"elapsed {_clock(time.monotonic() - self.started_at)}, "
               f"about {_clock(cpu_s / self.total_cpus)} left", flush=True)
 
-    def _started_cells(self) -> set[str]:
-        """Cells with a unit whose task has begun (its `started` event), since this run began."""
+    def _started_units(self) -> dict[str, float]:
+        """When each unit whose task has begun since this run began started (its latest
+        `started` event), by its name in events.jsonl."""
         since = time.time() - (time.monotonic() - self.started_at)
-        return {event["unit"].split()[1] for event in read_events(self.out)
+        return {event["unit"]: event["time"] for event in read_events(self.out)
                 if event["event"] == "started" and event["time"] >= since}
 
     def _write(self, report: bool) -> None:
@@ -275,6 +282,14 @@ class _Driver:
             from tether.study.report import write_report
 
             write_report(self.out, self.study, results)
+
+
+def time_left_s(estimate_s: float, started: float | None, now: float | None = None) -> float:
+    """What is left of a unit estimated at ``estimate_s``: all of it until it starts, then
+    the estimate less the time it has run (never below zero: a slow unit is nearly done)."""
+    if started is None:
+        return estimate_s
+    return max(0.0, estimate_s - ((time.time() if now is None else now) - started))
 
 
 def _clock(seconds: float) -> str:
