@@ -24,8 +24,8 @@ run: $(BIN)/tether
 	$(BIN)/python -m tether.first_run --config $(CONFIG)
 
 # Two workers: the suite's integration tests spend much of their time waiting on the processes
-# they start, so two of them share 2 cores; worksteal keeps the long study tests from ending
-# the run alone.
+# they start, so two of them share 2 cores; with worksteal a worker that runs out of tests takes
+# some of the other's (their lengths range from milliseconds to minutes).
 TEST_WORKERS ?= 2
 
 test: $(BIN)/tether

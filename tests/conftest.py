@@ -13,11 +13,6 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """The longest tests first: started last, one of them would end the run alone."""
-    items.sort(key=lambda item: item.get_closest_marker("long") is None)  # stable: else as found
-
-
 def tether(*args: str, timeout: float = 120.0, check: bool = True) -> subprocess.CompletedProcess:
     """Run the real `tether` command line in a child process."""
     result = subprocess.run(

@@ -111,7 +111,6 @@ def test_wilson_interval_matches_known_values():
             assert low <= successes / trials <= high
 
 
-@pytest.mark.long
 @pytest.mark.timeout(3 * STUDY_DEADLINE_S)  # four study runs; each wait has its own deadline
 def test_a_killed_study_continues_without_training_a_cell_twice(tmp_path):
     out = tmp_path / "smoke"
@@ -172,7 +171,6 @@ def test_a_killed_study_continues_without_training_a_cell_twice(tmp_path):
     assert json.loads((seeded / "results.json").read_text())["rows"] == results["rows"]
 
 
-@pytest.mark.long
 @pytest.mark.timeout(STUDY_DEADLINE_S)
 def test_a_failing_cell_is_retried_then_reported_while_the_rest_completes(tmp_path):
     study = tmp_path / "broken.yaml"
