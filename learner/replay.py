@@ -59,8 +59,14 @@ class OffPolicySettings:
     """Transitions in memory before the first learning step; at least batch_size."""
     terminal_on_timeout: bool = False
     """Original setup: treat the time limit as terminal (no bootstrap from truncated steps)."""
+    reward_scale: float = 1.0
+    """Every reward is multiplied by this before it is learned from. A positive scale leaves the
+    best policy as it is but puts the values in reach of Adam's steps: at the paper's reward
+    (about -2 a tick) they are thousands for any long horizon."""
 
     def __post_init__(self) -> None:
+        if not self.reward_scale > 0.0:
+            raise ValueError(f"reward_scale must be positive, got {self.reward_scale}")
         if self.learning_starts < self.batch_size:
             raise ValueError(f"learning_starts ({self.learning_starts}) must be at least "
                              f"batch_size ({self.batch_size})")

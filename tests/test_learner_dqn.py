@@ -57,6 +57,15 @@ def test_truncated_steps_bootstrap_and_terminal_ones_do_not(name):
     assert original.tolist() == pytest.approx([1 + GAMMA * bootstrap, 1.0, 1.0, 1.0])
 
 
+@pytest.mark.parametrize("name", ["dqn", "ddqn"])
+def test_reward_scale_multiplies_the_reward_and_not_the_bootstrap(name):
+    bootstrap = 7.0 if name == "dqn" else 2.0
+    target = linear_dqn(name, reward_scale=0.01).td_target(one_step_batch(rewards=(-2.0,)))
+    assert target.item() == pytest.approx(0.01 * -2.0 + GAMMA * bootstrap)
+    with pytest.raises(SchemaError, match="reward_scale must be positive"):
+        from_dict(DQNConfig, {"reward_scale": -1.0})
+
+
 def test_update_regresses_the_taken_action_toward_the_target():
     algo = linear_dqn("dqn", loss="mse", learning_rate=0.01, batch_size=1, learning_starts=1)
     info = algo.update(one_step_batch())  # Q(s, 0) = 0, target 1 + 0.9 * 7 = 7.3

@@ -84,6 +84,16 @@ def test_truncated_steps_bootstrap_and_terminal_ones_do_not(name):
         [1 + GAMMA * bootstrap, 1.0, 1.0, 1.0])
 
 
+@pytest.mark.parametrize("name", ["td3", "ddpg"])
+def test_reward_scale_multiplies_the_reward_and_not_the_bootstrap(name):
+    bootstrap = -2.0 if name == "td3" else 2.0
+    target = linear_td3(name, target_noise=0.0, reward_scale=0.1).td_target(
+        batch_at([2.0], rewards=[-3.0]))
+    assert target.tolist() == pytest.approx([0.1 * -3.0 + GAMMA * bootstrap])
+    with pytest.raises(ValueError, match="reward_scale must be positive"):
+        TD3Config(reward_scale=0.0)
+
+
 def snapshot(module) -> list[torch.Tensor]:
     return [p.detach().clone() for p in module.parameters()]
 
