@@ -11,7 +11,9 @@ Prints, as medians:
     (paper mode's per-tick acting) against the bare no-grad forward of the same 4 rows, its floor;
   * a choice inside an update: replay sampling by fancy indexing (kept) against gathering
     into preallocated arrays;
-  * µs per batch-1 ``act`` (one robot), greedy and exploring.
+  * µs per batch-1 ``act`` (one robot), greedy and exploring;
+  * ms per update of TD3 and DDPG with their fast variants' settings (configs/*-fast.yaml: smaller
+    networks) against the paper's, which says what the fast variants' extra updates cost.
 Variants are timed in alternating rounds so that drift on a noisy machine hits them alike.
 """
 
@@ -27,6 +29,7 @@ import torch
 import torch.nn.functional as F
 
 from learner.algorithms import make_algorithm
+from learner.config import load_config
 from learner.replay import Batch, ReplayBuffer
 
 BATCH = 100
@@ -75,17 +78,12 @@ def swap_adam(algo, **options) -> None:
             setattr(algo, attr, torch.optim.Adam(group["params"], lr=group["lr"], **options))
 
 
-def bench_updates(name: str, replay: ReplayBuffer, calls: int, rounds: int) -> None:
+def ms_per_update(algos: dict, replay: ReplayBuffer, calls: int, rounds: int) -> dict[str, float]:
+    """Median ms per ``update`` of each algorithm, timed over whole policy cycles (TD3's delayed
+    actor step averaged in), in alternating rounds."""
     rng = np.random.default_rng(1)
     batches = [replay.sample(BATCH, rng) for _ in range(32)]
-    algos = {"ours": make_algorithm(name, None, seed=0, device="cpu"),
-             "torch fused": make_algorithm(name, None, seed=0, device="cpu"),
-             "plain": make_algorithm(name, None, seed=0, device="cpu")}
-    swap_adam(algos["torch fused"], fused=True)
-    swap_adam(algos["plain"], fused=False)
-    if name == "dqn":
-        algos["hand"] = make_algorithm(name, {"hand_backward": True}, seed=0, device="cpu")
-    cycle = getattr(algos["ours"].config, "policy_delay", 1)  # updates per timed call
+    cycle = getattr(next(iter(algos.values())).config, "policy_delay", 1)  # updates per call
     counter = iter(range(10**9))
 
     def steps(algo) -> Callable[[], None]:
@@ -98,7 +96,18 @@ def bench_updates(name: str, replay: ReplayBuffer, calls: int, rounds: int) -> N
         for _ in range(10):
             steps(algo)()
     result = alternate({k: steps(a) for k, a in algos.items()}, calls, rounds)
-    ms = {k: v / cycle * 1e3 for k, v in result.items()}
+    return {k: v / cycle * 1e3 for k, v in result.items()}
+
+
+def bench_updates(name: str, replay: ReplayBuffer, calls: int, rounds: int) -> None:
+    algos = {"ours": make_algorithm(name, None, seed=0, device="cpu"),
+             "torch fused": make_algorithm(name, None, seed=0, device="cpu"),
+             "plain": make_algorithm(name, None, seed=0, device="cpu")}
+    swap_adam(algos["torch fused"], fused=True)
+    swap_adam(algos["plain"], fused=False)
+    if name == "dqn":
+        algos["hand"] = make_algorithm(name, {"hand_backward": True}, seed=0, device="cpu")
+    ms = ms_per_update(algos, replay, calls, rounds)
     print(f"{name:5s} update  FusedAdam {ms['ours']:6.3f} ms   Adam(fused=True) {ms['torch fused']:6.3f} ms"
           f"   Adam {ms['plain']:6.3f} ms"
           + (f"   FusedAdam, hand_backward {ms['hand']:6.3f} ms" if "hand" in ms else ""))
@@ -178,6 +187,16 @@ def bench_act(calls: int, rounds: int) -> None:
               f"exploring {result['explore'] * 1e6:5.1f} µs")
 
 
+def bench_fast_variants(replay: ReplayBuffer, calls: int, rounds: int) -> None:
+    for name in ("td3", "ddpg"):
+        fast = load_config(f"configs/{name}-fast.yaml")
+        ms = ms_per_update({"paper": make_algorithm(name, None, seed=0, device="cpu"),
+                            "fast": make_algorithm(name, fast.algorithm, seed=0, device="cpu")},
+                           replay, calls, rounds)
+        print(f"{name:5s} update  the paper's networks {ms['paper']:6.3f} ms   {fast.name} "
+              f"{ms['fast']:6.3f} ms ({ms['fast'] / ms['paper']:.2f}x)")
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repetitions (~10 s)")
@@ -194,6 +213,7 @@ def main(argv: list[str] | None = None) -> None:
     bench_updates("td3", td3_replay, calls, rounds)
     bench_choices(td3_replay, calls * 10, rounds)
     bench_act(calls * 10, rounds)
+    bench_fast_variants(td3_replay, calls, rounds)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,25 @@
+# TD3's fast setting: throughput mode with smaller networks (64-64 instead of the paper's
+# 400-300) updated four times as often, a shorter horizon (gamma 0.99), rewards scaled by 0.1 and
+# the TD3 paper's learning rates (1e-3), trained until a checkpoint validates at 95 % (19 of 20);
+# key by key against the paper in docs/training.md (The fast DDPG and TD3 settings).
+name: td3-fast
+seed: 0
+policy: td3
+message_log: false
+algorithm:
+  gamma: 0.99
+  reward_scale: 0.1
+  learning_rates: td3
+  actor_hidden_sizes: [64, 64]
+  critic_hidden_sizes: [64, 64]
+episodes:
+  count: 1000
+  robots: 4
+  scenario: open
+sims:
+  processes: 1
+  envs: 16
+training:
+  updates_per_env_tick: 0.25
+  checkpoint_every_episodes: 10
+  stop_when: {validation_success: 0.95, validation_episodes: 20, training_success: 0.5}
