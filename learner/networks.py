@@ -136,7 +136,15 @@ def hard_update(target: nn.Module, source: nn.Module) -> None:
 
 
 @torch.no_grad()
-def polyak_update(target: nn.Module, source: nn.Module, tau: float) -> None:
-    """target ← (1 - τ)·target + τ·source, in place, one ``lerp_`` per parameter tensor."""
-    for t, s in zip(target.parameters(), source.parameters(), strict=True):
+def polyak_update(target: Sequence[torch.Tensor], source: Sequence[torch.Tensor], tau: float) -> None:
+    """target ← (1 - τ)·target + τ·source, in place, one ``lerp_`` per parameter tensor. It takes
+    parameter lists, made once, because walking a module for them costs more than the lerps
+    of small networks."""
+    for t, s in zip(target, source, strict=True):
         t.lerp_(s, tau)
+
+
+def set_requires_grad(parameters: Sequence[torch.Tensor], requires_grad: bool) -> None:
+    """``Module.requires_grad_`` over a parameter list made once (see ``polyak_update``)."""
+    for parameter in parameters:
+        parameter.requires_grad_(requires_grad)

@@ -23,7 +23,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from learner.networks import Actor, Critic, adam, polyak_update
+from learner.networks import Actor, Critic, adam, polyak_update, set_requires_grad
 from learner.observation import TorchObservationScaler, scale_observations
 from learner.replay import Batch, OffPolicySettings
 from learner.spaces import CONTINUOUS_SCALE_CM_S, ActionScale, ContinuousWheelActions
@@ -88,6 +88,9 @@ class TD3:
             )
         self.actor_target = copy.deepcopy(self.actor)
         self.critics_target = copy.deepcopy(self.critics)
+        self.critic_parameters = list(self.critics.parameters())
+        self.polyak_pairs = [(list(target.parameters()), list(online.parameters())) for target, online
+                             in ((self.actor_target, self.actor), (self.critics_target, self.critics))]
         actor_lr, critic_lr = LEARNING_RATES[config.learning_rates]
         self.actor_optimizer = adam(self.actor.parameters(), actor_lr)
         self.critic_optimizer = adam(self.critics.parameters(), critic_lr)
@@ -151,14 +154,14 @@ class TD3:
         if self.learn_steps % self.config.policy_delay == 0:
             # Hold the critics still: autograd then skips their weight gradients, which the
             # actor step never uses (~3 % of a TD3 update measured at the paper's sizes).
-            self.critics.requires_grad_(False)
+            set_requires_grad(self.critic_parameters, False)
             actor_loss = -self.critics[0](obs, self.actor(obs)).mean()
-            self.critics.requires_grad_(True)
+            set_requires_grad(self.critic_parameters, True)
             self.actor_optimizer.zero_grad(set_to_none=True)
             actor_loss.backward()
             self.actor_optimizer.step()
-            polyak_update(self.actor_target, self.actor, self.config.tau)
-            polyak_update(self.critics_target, self.critics, self.config.tau)
+            for target, online in self.polyak_pairs:
+                polyak_update(target, online, self.config.tau)
             info["actor_loss"] = actor_loss.item()
         return info
 

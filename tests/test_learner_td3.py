@@ -161,7 +161,7 @@ def test_polyak_and_hard_update():
     source, target = torch.nn.Linear(3, 2), torch.nn.Linear(3, 2)
     expected = [0.995 * t.detach() + 0.005 * s.detach()
                 for t, s in zip(target.parameters(), source.parameters(), strict=True)]
-    polyak_update(target, source, 0.005)
+    polyak_update(list(target.parameters()), list(source.parameters()), 0.005)
     for p, e in zip(target.parameters(), expected, strict=True):
         torch.testing.assert_close(p.detach(), e)
     hard_update(target, source)
