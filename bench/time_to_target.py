@@ -48,6 +48,7 @@ from learner.provenance import provenance
 from learner.records import read_events, read_records
 from learner.run_dir import CHECKPOINT_DIR
 from tether.evaluate import evaluate, validate
+from tether.lifetime import end_with_parent
 
 TARGET = 0.9
 WINDOW = 20
@@ -105,18 +106,20 @@ def supervise(argv: list[str], budget_s: float, run_dir: Path, log: Path,
     start = time.time()
     with log.open("a") as stderr:
         process = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=stderr, stderr=stderr,
-                                   start_new_session=True)
+                                   start_new_session=True, preexec_fn=end_with_parent)
     stopped_by = "budget"
-    while time.time() - start < budget_s:
-        if process.poll() is not None:
-            stopped_by = "end of run" if process.returncode == 0 else f"exit {process.returncode}"
-            break
-        if every is not None and trigger_passed(run_dir, every):
-            stopped_by = "training window ≥ 90 %"
-            break
-        time.sleep(POLL_S)
-    seconds = time.time() - start
-    _stop(process)
+    try:  # its own session, so a Ctrl-C here reaches it only through _stop
+        while time.time() - start < budget_s:
+            if process.poll() is not None:
+                stopped_by = "end of run" if process.returncode == 0 else f"exit {process.returncode}"
+                break
+            if every is not None and trigger_passed(run_dir, every):
+                stopped_by = "training window ≥ 90 %"
+                break
+            time.sleep(POLL_S)
+    finally:
+        seconds = time.time() - start
+        _stop(process)
     written = {e["episodes"]: e["time"] - start
                for e in read_events(run_dir) if e["event"] == "checkpoint"}
     return Training(run_dir, seconds, stopped_by, read_records(run_dir), written)

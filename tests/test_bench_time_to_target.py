@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 
 import pytest
 
@@ -156,3 +158,22 @@ def test_the_results_file_names_the_code_and_machine_that_made_it(tmp_path, monk
     written = json.loads(out.read_text())
     assert written["provenance"]["code"]["commit"] and written["provenance"]["machine"]["cores"]
     assert written["summary"][0]["minutes"] == {"median": 2.0, "min": 1.0, "max": 3.0}
+
+
+def test_an_interrupted_bench_stops_the_training_run_it_started(tmp_path, monkeypatch):
+    started = []
+    real_popen = subprocess.Popen
+
+    def popen(*args, **kwargs):
+        started.append(real_popen(*args, **kwargs))
+        return started[-1]
+
+    def interrupt(*_args):
+        raise KeyboardInterrupt  # Ctrl-C while the bench waits on its run
+
+    monkeypatch.setattr(subprocess, "Popen", popen)
+    monkeypatch.setattr(time_to_target, "trigger_passed", interrupt)
+    with pytest.raises(KeyboardInterrupt):
+        time_to_target.supervise([sys.executable, "-c", "import time; time.sleep(600)"], 600,
+                                 tmp_path, tmp_path / "log", every=1)
+    assert started[0].poll() is not None  # stopped and reaped, not left running on its own
