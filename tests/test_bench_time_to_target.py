@@ -174,6 +174,7 @@ def test_an_interrupted_bench_stops_the_training_run_it_started(tmp_path, monkey
     monkeypatch.setattr(subprocess, "Popen", popen)
     monkeypatch.setattr(time_to_target, "trigger_passed", interrupt)
     with pytest.raises(KeyboardInterrupt):
-        time_to_target.supervise([sys.executable, "-c", "import time; time.sleep(600)"], 600,
+        # A stand-in for a training run: it waits for a signal, so only _stop can end it.
+        time_to_target.supervise([sys.executable, "-c", "import signal; signal.pause()"], 600,
                                  tmp_path, tmp_path / "log", every=1)
     assert started[0].poll() is not None  # stopped and reaped, not left running on its own
