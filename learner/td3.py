@@ -30,8 +30,9 @@ from learner.spaces import CONTINUOUS_SCALE_CM_S, ActionScale, ContinuousWheelAc
 from protocol.messages import OBS_SIZE
 
 ACTION_SIZE = 2
-LEARNING_RATES = {"paper": (1e-4, 1e-4), "td3": (1e-3, 1e-3)}
-"""(actor, critic) Adam step sizes: the study's, and the TD3 paper's own (Fujimoto et al. 2018)."""
+LEARNING_RATES = {"paper": (1e-4, 1e-4), "td3": (1e-3, 1e-3), "ddpg": (1e-4, 1e-3)}
+"""(actor, critic) Adam step sizes: the study's, the TD3 paper's own (Fujimoto et al. 2018), and
+the DDPG paper's (Lillicrap et al. 2016), whose critic learns ten times faster than its actor."""
 DDPG_SETTINGS = {"n_critics": 1, "target_noise": 0.0, "policy_delay": 1}
 """What makes a TD3Config a DDPG one."""
 
@@ -40,8 +41,9 @@ DDPG_SETTINGS = {"n_critics": 1, "target_noise": 0.0, "policy_delay": 1}
 class TD3Config(OffPolicySettings):
     """Hyperparameters of TD3 / DDPG; the defaults are the paper's TD3 (docs/task.md, The learners)."""
 
-    learning_rates: Literal["paper", "td3"] = "paper"
-    """Adam step sizes: paper 1e-4 for actor and critic; td3 the TD3 paper's 1e-3."""
+    learning_rates: Literal["paper", "td3", "ddpg"] = "paper"
+    """Adam step sizes: paper 1e-4 for actor and critic; td3 the TD3 paper's 1e-3 for both;
+    ddpg the DDPG paper's 1e-4 for the actor and 1e-3 for the critic."""
     exploration_noise: float = 0.1
     """Std of the Gaussian acting noise, in actor units (fraction of the action range ±1)."""
     target_noise: float = 0.2

@@ -152,9 +152,10 @@ def test_action_scale_variant_selects_the_wheel_range():
 def test_learning_rate_variants():
     paper = make_algorithm("td3", {}, seed=0, device="cpu")
     td3_paper = make_algorithm("td3", {"learning_rates": "td3"}, seed=0, device="cpu")
+    ddpg_paper = make_algorithm("td3", {"learning_rates": "ddpg"}, seed=0, device="cpu")
     lrs = [[o.param_groups[0]["lr"] for o in (a.actor_optimizer, a.critic_optimizer)]
-           for a in (paper, td3_paper)]
-    assert lrs == [[1e-4, 1e-4], [1e-3, 1e-3]]
+           for a in (paper, td3_paper, ddpg_paper)]
+    assert lrs == [[1e-4, 1e-4], [1e-3, 1e-3], [1e-4, 1e-3]]
 
 
 def test_polyak_and_hard_update():
