@@ -1,5 +1,5 @@
 # DDQN with the fast DQN setting (configs/dqn-fast.yaml): throughput mode, a shorter horizon
-# (gamma 0.999) and a 3x learning rate, trained until a checkpoint validates at 95 % (19 of 20);
+# (gamma 0.999) and a 3x learning rate, trained until a checkpoint validates at 95 % (46 of 48);
 # key by key against the paper in docs/training.md (The fast DQN setting).
 name: ddqn-fast
 seed: 0
@@ -19,4 +19,4 @@ sims:
 training:
   updates_per_env_tick: 0.25
   checkpoint_every_episodes: 10
-  stop_when: {validation_success: 0.95, validation_episodes: 20, training_success: 0.5}
+  stop_when: {validation_success: 0.95, validation_episodes: 48, training_success: 0.5}

@@ -1,6 +1,6 @@
 # `make run`: the fastest DQN setting found on the 2-core development VM — throughput mode, a
 # shorter horizon (gamma 0.999) and a 3x learning rate — trained until a checkpoint validates at
-# 95 % (19 of 20); key by key against the paper in docs/training.md (The fast DQN setting).
+# 95 % (46 of 48); key by key against the paper in docs/training.md (The fast DQN setting).
 name: dqn-fast
 seed: 0
 policy: dqn
@@ -19,4 +19,4 @@ sims:
 training:
   updates_per_env_tick: 0.25
   checkpoint_every_episodes: 10
-  stop_when: {validation_success: 0.95, validation_episodes: 20, training_success: 0.5}
+  stop_when: {validation_success: 0.95, validation_episodes: 48, training_success: 0.5}
