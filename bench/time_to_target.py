@@ -1,7 +1,7 @@
 """Wall-clock time to 90 % validation success, open arena, 4 robots, per method and mode.
 
     python -m bench.time_to_target [--methods ddqn td3 ...] [--modes throughput paper fast]
-                                   [--seeds 3] [--steadiness-episodes 300]
+                                   [--seeds 3] [--first-seed 0] [--steadiness-episodes 300]
                                    [--budget-min 30] [--validation-episodes 20] [--out FILE]
 
 Each method trains through `tether run` (real processes, loopback TCP) with its paper-mode
@@ -18,9 +18,10 @@ say how far the run got. The time to target is when that checkpoint was written
 takes no time from it. The baseline of the same run is the fixed controller on the same
 validation seeds; the ratio is paper-mode time over throughput-mode time per method.
 
-One run says little about a learner, so each method and mode trains with seeds 0..N-1 (the
-config's `seed` overridden), one after the other, and the figures are the median and range over
-them; a seed that does not reach the target counts as slower than every seed that does.
+One run says little about a learner, so each method and mode trains with seeds S..S+N-1
+(--first-seed S, default 0; --seeds N; the config's `seed` overridden), one after the other,
+and the figures are the median and range over them; a seed that does not reach the target
+counts as slower than every seed that does.
 
 With --steadiness-episodes K, a run that reached the target is resumed (`tether run --resume`)
 until K episodes past that first checkpoint, and every checkpoint after it is validated the same
@@ -275,7 +276,9 @@ def main(argv: list[str] | None = None) -> None:
                         choices=sorted(CONFIGS))
     parser.add_argument("--budget-min", type=float, default=30.0, help="training wall-clock cap")
     parser.add_argument("--seeds", type=int, default=3,
-                        help="training seeds 0..N-1 per method and mode (default 3)")
+                        help="training seeds per method and mode (default 3)")
+    parser.add_argument("--first-seed", type=int, default=0,
+                        help="the first of them (default 0): --first-seed 1 --seeds 2 trains 1 and 2")
     parser.add_argument("--steadiness-episodes", type=int, default=0, metavar="K",
                         help="resume each run that reached the target to K episodes past it "
                              "and validate every later checkpoint (0: off)")
@@ -283,14 +286,15 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--out", type=Path, help="also write the results here as JSON")
     parser.add_argument("--quick", action="store_true", help="a 2-minute budget, one seed")
     args = parser.parse_args(argv)
-    if args.seeds < 1 or args.steadiness_episodes < 0:
-        parser.error("--seeds must be at least 1 and --steadiness-episodes at least 0")
+    if args.seeds < 1 or args.first_seed < 0 or args.steadiness_episodes < 0:
+        parser.error("--seeds must be at least 1, --first-seed and --steadiness-episodes at "
+                     "least 0")
     missing = [config_path(m, mode) for m in args.methods for mode in args.modes
                if not Path(config_path(m, mode)).is_file()]
     if missing:
         parser.error(f"no such config: {', '.join(missing)}")
     budget_s = 120.0 if args.quick else args.budget_min * 60
-    seeds = range(1 if args.quick else args.seeds)
+    seeds = range(args.first_seed, args.first_seed + (1 if args.quick else args.seeds))
     made_by = provenance()  # the code that runs, taken before anything can change under it
     print(f"tether time to {TARGET:.0%} validation success: open arena, 4 robots, "
           f"{args.validation_episodes} validation episodes a checkpoint")

@@ -110,7 +110,7 @@ def test_seed_figures_are_the_median_and_range_with_a_miss_slower_than_any_succe
 
 
 def test_bad_seed_counts_are_refused_in_one_line(capsys):
-    for argv in (["--seeds", "0"], ["--steadiness-episodes", "-1"]):
+    for argv in (["--seeds", "0"], ["--first-seed", "-1"], ["--steadiness-episodes", "-1"]):
         with pytest.raises(SystemExit) as stop:
             time_to_target.main(argv)
         assert stop.value.code == 2
@@ -158,6 +158,22 @@ def test_the_results_file_names_the_code_and_machine_that_made_it(tmp_path, monk
     written = json.loads(out.read_text())
     assert written["provenance"]["code"]["commit"] and written["provenance"]["machine"]["cores"]
     assert written["summary"][0]["minutes"] == {"median": 2.0, "min": 1.0, "max": 3.0}
+
+
+def test_first_seed_trains_the_seeds_from_it(tmp_path, monkeypatch):
+    trained = []
+
+    def fake_measure(method, mode, seed, *_):
+        trained.append(seed)
+        return {"method": method, "mode": mode, "seed": seed, "reached": False, "minutes": None,
+                "episodes_trained": 40, "trained_min": 2.0, "stopped_by": "budget"}
+
+    monkeypatch.setattr(time_to_target, "baseline_validation", lambda episodes: 1.0)
+    monkeypatch.setattr(time_to_target, "measure", fake_measure)
+    out = tmp_path / "ttt.json"
+    time_to_target.main(["--methods", "dqn", "--modes", "fast", "--first-seed", "1", "--seeds", "2",
+                         "--out", str(out)])
+    assert trained == [1, 2] and json.loads(out.read_text())["seeds"] == [1, 2]
 
 
 def test_an_interrupted_bench_stops_the_training_run_it_started(tmp_path, monkeypatch):
