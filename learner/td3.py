@@ -62,6 +62,12 @@ class TD3Config(OffPolicySettings):
     """Widths of the actor's hidden layers, ReLU."""
     critic_hidden_sizes: tuple[int, ...] = (400, 300)
     """Widths of each critic's hidden layers, ReLU."""
+    actor_average_tau: float = 0.0
+    """Act greedily (validation, test, a saved model) with an average of the actor's recent
+    weights instead of its latest: with each actor step the average moves toward the actor by
+    max(this, 1 / actor steps so far), a running mean at first and then an exponential one.
+    The actor of a fast run changes a great deal within one episode, and its greedy snapshots
+    can fail where its exploring episodes succeed (docs/training.md). 0: off, the paper."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -71,6 +77,8 @@ class TD3Config(OffPolicySettings):
             raise ValueError("noise scales must not be negative")
         if not 0.0 < self.tau <= 1.0:
             raise ValueError(f"tau must be in (0, 1], got {self.tau}")
+        if not 0.0 <= self.actor_average_tau <= 1.0:
+            raise ValueError(f"actor_average_tau must be in [0, 1] (0: off), got {self.actor_average_tau}")
 
 
 class TD3:
@@ -90,9 +98,13 @@ class TD3:
             )
         self.actor_target = copy.deepcopy(self.actor)
         self.critics_target = copy.deepcopy(self.critics)
+        self.actor_average = copy.deepcopy(self.actor) if config.actor_average_tau > 0 else None
+        self.greedy_actor = self.actor if self.actor_average is None else self.actor_average
         self.critic_parameters = list(self.critics.parameters())
         self.polyak_pairs = [(list(target.parameters()), list(online.parameters())) for target, online
                              in ((self.actor_target, self.actor), (self.critics_target, self.critics))]
+        self.average_pair = (None if self.actor_average is None else
+                             (list(self.actor_average.parameters()), list(self.actor.parameters())))
         actor_lr, critic_lr = LEARNING_RATES[config.learning_rates]
         self.actor_optimizer = adam(self.actor.parameters(), actor_lr)
         self.critic_optimizer = adam(self.critics.parameters(), critic_lr)
@@ -110,7 +122,7 @@ class TD3:
         exploring."""
         obs = torch.from_numpy(scale_observations(obs_raw)).to(self.device)
         with torch.no_grad():  # forward, not __call__: no hooks here (as DQN.act)
-            actions = self.actor.forward(obs).cpu().numpy()
+            actions = (self.actor if explore else self.greedy_actor).forward(obs).cpu().numpy()
         if explore:
             noise = self.rng.normal(0.0, self.config.exploration_noise, actions.shape)
             actions = np.clip(actions + noise, -1.0, 1.0).astype(np.float32)
@@ -164,12 +176,16 @@ class TD3:
             self.actor_optimizer.step()
             for target, online in self.polyak_pairs:
                 polyak_update(target, online, self.config.tau)
+            if self.average_pair is not None:
+                actor_steps = self.learn_steps // self.config.policy_delay
+                polyak_update(*self.average_pair, max(self.config.actor_average_tau, 1.0 / actor_steps))
             info["actor_loss"] = actor_loss.item()
         return info
 
     def state_dict(self) -> dict[str, Any]:
         """Networks, optimisers, learning steps and both noise generators: an exact resume."""
-        return {
+        averaged = {} if self.actor_average is None else {"actor_average": self.actor_average.state_dict()}
+        return averaged | {
             "actor": self.actor.state_dict(),
             "critics": self.critics.state_dict(),
             "actor_target": self.actor_target.state_dict(),
@@ -185,6 +201,8 @@ class TD3:
         self.actor.load_state_dict(state["actor"])
         self.critics.load_state_dict(state["critics"])
         self.actor_target.load_state_dict(state["actor_target"])
+        if self.actor_average is not None:
+            self.actor_average.load_state_dict(state["actor_average"])
         self.critics_target.load_state_dict(state["critics_target"])
         self.actor_optimizer.load_state_dict(state["actor_optimizer"])
         self.critic_optimizer.load_state_dict(state["critic_optimizer"])
