@@ -185,7 +185,7 @@ class TD3:
     def state_dict(self) -> dict[str, Any]:
         """Networks, optimisers, learning steps and both noise generators: an exact resume."""
         averaged = {} if self.actor_average is None else {"actor_average": self.actor_average.state_dict()}
-        return averaged | {
+        return {
             "actor": self.actor.state_dict(),
             "critics": self.critics.state_dict(),
             "actor_target": self.actor_target.state_dict(),
@@ -195,7 +195,7 @@ class TD3:
             "learn_steps": self.learn_steps,
             "rng": self.rng.bit_generator.state,
             "noise_generator": self.noise_generator.get_state(),
-        }
+        } | averaged
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.actor.load_state_dict(state["actor"])

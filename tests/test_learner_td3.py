@@ -98,6 +98,14 @@ def snapshot(module) -> list[torch.Tensor]:
     return [p.detach().clone() for p in module.parameters()]
 
 
+def random_batch(rng, n=32) -> Batch:
+    """Transitions with random observations and actions, reward 1, none ending."""
+    return Batch(torch.from_numpy(rng.normal(size=(n, 31)).astype(np.float32)),
+                 torch.from_numpy(rng.uniform(-1, 1, (n, 2)).astype(np.float32)),
+                 torch.ones(n), torch.zeros(n, 31), torch.zeros(n, dtype=torch.bool),
+                 torch.zeros(n, dtype=torch.bool))
+
+
 def changed(before, module) -> bool:
     return any(not torch.equal(a, b) for a, b in zip(before, module.parameters(), strict=True))
 
@@ -106,11 +114,7 @@ def changed(before, module) -> bool:
 def test_actor_and_targets_move_on_exactly_every_policy_delay_th_critic_step(name, delay):
     algo = make_algorithm(name, {"actor_hidden_sizes": [16], "critic_hidden_sizes": [16],
                                  "learning_rates": "td3"}, seed=0, device="cpu")
-    rng = np.random.default_rng(0)
-    batch = Batch(torch.from_numpy(rng.normal(size=(32, 31)).astype(np.float32)),
-                  torch.from_numpy(rng.uniform(-1, 1, (32, 2)).astype(np.float32)),
-                  torch.ones(32), torch.zeros(32, 31), torch.zeros(32, dtype=torch.bool),
-                  torch.zeros(32, dtype=torch.bool))
+    batch = random_batch(np.random.default_rng(0))
     actor_steps = []
     for step in range(1, 9):
         nets = {"actor": algo.actor, "critics": algo.critics, "actor_target": algo.actor_target,
@@ -139,13 +143,6 @@ def test_test_time_acting_is_noise_free_and_exploring_stays_in_range():
     assert noisy.dtype == np.float32 and np.abs(noisy).max() <= 1.0
     assert np.std(noisy - greedy) == pytest.approx(0.1, rel=0.1)  # σ = 0.1 (few clipped)
     assert algo.exploration() == 0.1
-
-
-def random_batch(rng, n=32) -> Batch:
-    return Batch(torch.from_numpy(rng.normal(size=(n, 31)).astype(np.float32)),
-                 torch.from_numpy(rng.uniform(-1, 1, (n, 2)).astype(np.float32)),
-                 torch.from_numpy(rng.normal(size=n).astype(np.float32)), torch.zeros(n, 31),
-                 torch.zeros(n, dtype=torch.bool), torch.zeros(n, dtype=torch.bool))
 
 
 @pytest.mark.parametrize(("name", "delay"), [("td3", 2), ("ddpg", 1)])
