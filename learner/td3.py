@@ -41,9 +41,9 @@ DDPG_SETTINGS = {"n_critics": 1, "target_noise": 0.0, "policy_delay": 1}
 class TD3Config(OffPolicySettings):
     """Hyperparameters of TD3 / DDPG; the defaults are the paper's TD3 (docs/task.md, The learners)."""
 
-    learning_rates: Literal["paper", "td3", "ddpg"] = "paper"
+    learning_rates: Literal["paper", "td3", "ddpg"] | tuple[float, float] = "paper"
     """Adam step sizes: paper 1e-4 for actor and critic; td3 the TD3 paper's 1e-3 for both;
-    ddpg the DDPG paper's 1e-4 for the actor and 1e-3 for the critic."""
+    ddpg the DDPG paper's 1e-4 for the actor and 1e-3 for the critic; or [actor, critic]."""
     exploration_noise: float = 0.1
     """Std of the Gaussian acting noise, in actor units (fraction of the action range ±1)."""
     target_noise: float = 0.2
@@ -77,6 +77,9 @@ class TD3Config(OffPolicySettings):
             raise ValueError("noise scales must not be negative")
         if not 0.0 < self.tau <= 1.0:
             raise ValueError(f"tau must be in (0, 1], got {self.tau}")
+        if isinstance(self.learning_rates, tuple) and not min(self.learning_rates) > 0.0:
+            raise ValueError("learning_rates [actor, critic] must be positive, "
+                             f"got {list(self.learning_rates)}")
         if not 0.0 <= self.actor_average_tau <= 1.0:
             raise ValueError(f"actor_average_tau must be in [0, 1] (0: off), got {self.actor_average_tau}")
 
@@ -105,7 +108,8 @@ class TD3:
                              in ((self.actor_target, self.actor), (self.critics_target, self.critics))]
         self.average_pair = (None if self.actor_average is None else
                              (list(self.actor_average.parameters()), list(self.actor.parameters())))
-        actor_lr, critic_lr = LEARNING_RATES[config.learning_rates]
+        actor_lr, critic_lr = (config.learning_rates if isinstance(config.learning_rates, tuple)
+                               else LEARNING_RATES[config.learning_rates])
         self.actor_optimizer = adam(self.actor.parameters(), actor_lr)
         self.critic_optimizer = adam(self.critics.parameters(), critic_lr)
         self.scale = TorchObservationScaler(device)

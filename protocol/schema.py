@@ -127,8 +127,8 @@ def _union(args: tuple[Any, ...]) -> Converter:
             try:
                 return option(value, key)
             except SchemaError as err:
-                errors.append(str(err))
-        raise SchemaError(errors[0])
+                errors.append(str(err).removeprefix(f"{key}: "))
+        raise SchemaError(f"{key}: " + "; or ".join(errors))
 
     return union
 

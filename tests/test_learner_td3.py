@@ -203,9 +203,20 @@ def test_learning_rate_variants():
     paper = make_algorithm("td3", {}, seed=0, device="cpu")
     td3_paper = make_algorithm("td3", {"learning_rates": "td3"}, seed=0, device="cpu")
     ddpg_paper = make_algorithm("td3", {"learning_rates": "ddpg"}, seed=0, device="cpu")
+    pair = make_algorithm("td3", {"learning_rates": [3e-4, 1e-3]}, seed=0, device="cpu")
     lrs = [[o.param_groups[0]["lr"] for o in (a.actor_optimizer, a.critic_optimizer)]
-           for a in (paper, td3_paper, ddpg_paper)]
-    assert lrs == [[1e-4, 1e-4], [1e-3, 1e-3], [1e-4, 1e-3]]
+           for a in (paper, td3_paper, ddpg_paper, pair)]
+    assert lrs == [[1e-4, 1e-4], [1e-3, 1e-3], [1e-4, 1e-3], [3e-4, 1e-3]]
+
+
+@pytest.mark.parametrize(("rates", "message"), [
+    ("adam", "learning_rates: 'adam' is not one of 'paper', 'td3', 'ddpg'; or expected a list"),
+    ([1e-3], "learning_rates: .* or expected 2 values, got 1"),
+    ([0.0, 1e-3], r"learning_rates \[actor, critic\] must be positive"),
+])
+def test_learning_rates_reject_what_is_neither_a_name_nor_a_positive_pair(rates, message):
+    with pytest.raises(ValueError, match=message):
+        make_algorithm("td3", {"learning_rates": rates}, seed=0, device="cpu")
 
 
 def test_polyak_and_hard_update():

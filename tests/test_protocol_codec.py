@@ -499,7 +499,7 @@ class Shapes:
         ({"pair": "ab"}, "x.pair: expected a list, got str 'ab'"),
         ({"many": [1, "x"]}, "x.many[1]: expected a number, got str 'x'"),
         ({"many": [1, True]}, "x.many[1]: expected a number, got bool True"),
-        ({"maybe": 1.5}, "x.maybe: expected an integer, got float 1.5"),
+        ({"maybe": 1.5}, "x.maybe: expected an integer, got float 1.5; or expected str, got float 1.5"),
         ({"worlds": [{}, {"goal": "moving"}]}, "x.worlds[1].goal: 'moving' is not one of 'random', 'fixed'"),
         ({"table": {1: 2}}, "x.table: expected a mapping with string keys, got dict ..."),
     ],
