@@ -13,9 +13,12 @@ Prints, as medians over interleaved rounds:
     the same frames; the difference is what the codec adds to a round trip;
   * (d) the floor of version 1's format in Python: the same frames with no check at all
     (msgpack, one numpy array per field, the Step filled in), and msgpack alone;
-  * (f) the same version-2 round trip with the sockets driven as sim_server/client.py and
+  * (f) the same round trips with the sockets driven as sim_server/client.py and
     learner/server.py drive them (a Poller holding the socket and its connection monitor, the
-    learner's non-blocking receive after its poll), against the bare echo: what polling costs.
+    learner's non-blocking receive after its poll), against the bare echo: what polling costs;
+  * (g) the same round trips with both sides spinning on non-blocking receives, so that neither
+    process ever sleeps: what is left of the codec's overhead when no process has to wake up
+    (it keeps both cores busy, so it is a measurement, not a way to run).
 
 ``round_trip_figures()`` returns (c) as numbers, for bench/all.py's table.
 """
@@ -32,7 +35,7 @@ from collections.abc import Callable
 from functools import partial
 from multiprocessing.connection import Connection
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import msgpack
 import numpy as np
@@ -139,13 +142,18 @@ def bench_log(calls: int, rounds: int) -> dict[int, float]:
 # --- (c) a real round trip, (f) with the sockets driven as the processes drive them ----------
 
 
-def serve(conn: Connection, polled: bool) -> None:
+Waiting = Literal["block", "poll", "spin"]
+"""How each side waits for the other's message: a blocking receive, a Poller as the project's
+processes use, or a loop of non-blocking receives that never sleeps."""
+
+
+def serve(conn: Connection, waiting: Waiting) -> None:
     """The learner side, in its own process: answer each [mode, frame] from a DEALER.
 
     Mode b"1" or b"2" decodes the Step and encodes its Act in that version; mode b"bare" sends
     back the Act frame that one of those last produced for a Step frame of that size (so bare
-    and codec move the same bytes); mode b"stop" ends the process. ``polled``: wait in a Poller
-    and receive without blocking, as learner/server.py does; else a blocking receive.
+    and codec move the same bytes); mode b"stop" ends the process. ``waiting``: "poll" waits in
+    a Poller and receives without blocking, as learner/server.py does.
     """
     context = zmq.Context()
     router = context.socket(zmq.ROUTER)
@@ -155,11 +163,13 @@ def serve(conn: Connection, polled: bool) -> None:
     poller.register(router, zmq.POLLIN)
     replies: dict[int, bytes] = {}
     while True:
-        if polled:
+        if waiting == "poll":
             ready = dict(poller.poll(TIMEOUT_MS))
             if router not in ready:
                 continue
             identity, mode, frame = router.recv_multipart(zmq.NOBLOCK)
+        elif waiting == "spin":
+            identity, mode, frame = _spin(partial(router.recv_multipart, zmq.NOBLOCK))
         else:
             identity, mode, frame = router.recv_multipart()
         if mode in (b"1", b"2"):
@@ -171,10 +181,19 @@ def serve(conn: Connection, polled: bool) -> None:
     context.term()
 
 
-def bench_zmq(calls: int, rounds: int, polled: bool = False) -> dict[int, dict[str, float]]:
+def _spin(receive: Callable[[], Any]) -> Any:
+    """Call a non-blocking ``receive`` until it returns, for at most TIMEOUT_MS."""
+    deadline = time.monotonic() + TIMEOUT_MS / 1000
+    while time.monotonic() < deadline:
+        with contextlib.suppress(zmq.Again):
+            return receive()
+    raise RuntimeError("no answer")
+
+
+def bench_zmq(calls: int, rounds: int, waiting: Waiting = "block") -> dict[int, dict[str, float]]:
     spawn = multiprocessing.get_context("spawn")
     ours, theirs = spawn.Pipe()
-    peer = spawn.Process(target=serve, args=(theirs, polled), daemon=True)
+    peer = spawn.Process(target=serve, args=(theirs, waiting), daemon=True)
     peer.start()
     context = zmq.Context()
     dealer = context.socket(zmq.DEALER)
@@ -185,8 +204,12 @@ def bench_zmq(calls: int, rounds: int, polled: bool = False) -> dict[int, dict[s
         if not ours.poll(TIMEOUT_MS / 1000):
             raise RuntimeError("the ROUTER process did not start")
         dealer.connect(f"tcp://127.0.0.1:{ours.recv()}")
-        monitor = dealer.get_monitor_socket(zmq.EVENT_DISCONNECTED) if polled else None
-        receive = _polled_receiver(dealer, monitor) if monitor else dealer.recv
+        receive: Callable[[], bytes] = dealer.recv
+        if waiting == "poll":
+            monitor = dealer.get_monitor_socket(zmq.EVENT_DISCONNECTED)
+            receive = _polled_receiver(dealer, monitor)
+        elif waiting == "spin":
+            receive = partial(_spin, partial(dealer.recv, zmq.NOBLOCK))
         return {envs: _round_trips(dealer, receive, envs, calls, rounds) for envs in ENV_COUNTS}
     finally:
         with contextlib.suppress(zmq.Again):  # never connected: the peer is terminated below
@@ -341,7 +364,9 @@ def main(argv: list[str] | None = None) -> dict[int, dict[str, float]]:
         print(f"{envs:>5} {len(encode(make_step(envs))):>7} {us['packb']:>7.1f} {us['unpackb']:>8.1f} "
               f"{us['floor enc']:>9.1f} {us['floor dec']:>9.1f}")
     print("(f) round trip as (c), the sockets polled as sim_server/client.py and learner/server.py do")
-    _print_round_trips(_with_overheads(bench_zmq(2000 // scale, rounds, polled=True)))
+    _print_round_trips(_with_overheads(bench_zmq(2000 // scale, rounds, waiting="poll")))
+    print("(g) round trip as (c), both sides spinning on non-blocking receives: no process sleeps")
+    _print_round_trips(_with_overheads(bench_zmq(2000 // scale, rounds, waiting="spin")))
     return trips
 
 
