@@ -283,7 +283,7 @@ def main(argv: list[str] | None = None) -> None:
                         help="resume each run that reached the target to K episodes past it "
                              "and validate every later checkpoint (0: off)")
     parser.add_argument("--validation-episodes", type=int, default=20)
-    parser.add_argument("--out", type=Path, help="also write the results here as JSON")
+    parser.add_argument("--out", type=Path, help="also write the results here as JSON, after each seed")
     parser.add_argument("--quick", action="store_true", help="a 2-minute budget, one seed")
     args = parser.parse_args(argv)
     if args.seeds < 1 or args.first_seed < 0 or args.steadiness_episodes < 0:
@@ -300,10 +300,16 @@ def main(argv: list[str] | None = None) -> None:
           f"{args.validation_episodes} validation episodes a checkpoint")
     baseline = baseline_validation(args.validation_episodes)
     print(f"baseline (fixed controller) on the same validation seeds: {baseline:.0%}")
+    cells = [(method, mode) for method in args.methods for mode in args.modes]
+    results: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory(prefix="tether-ttt-") as scratch:
-        results = [measure(method, mode, seed, budget_s, args.validation_episodes,
-                           args.steadiness_episodes, Path(scratch))
-                   for method in args.methods for mode in args.modes for seed in seeds]
+        for method, mode in cells:
+            for seed in seeds:
+                results.append(measure(method, mode, seed, budget_s, args.validation_episodes,
+                                       args.steadiness_episodes, Path(scratch)))
+                if args.out:  # each seed as it lands: a bench that dies later keeps it
+                    write_results(args.out, made_by, baseline, seeds, cells, results,
+                                  complete=len(results) == len(cells) * len(seeds))
     print(f"\n{'method':6s} {'mode':10s} {'seed':>4s} {'reached':>8s} {'minutes':>8s} "
           f"{'episodes':>9s} {'env ticks':>10s} {'steady':>7s} {'stopped by':>24s}")
     for r in results:
@@ -315,8 +321,7 @@ def main(argv: list[str] | None = None) -> None:
         steady = "-" if share is None else f"{share:.0%}"
         print(f"{r['method']:6s} {r['mode']:10s} {r['seed']:4d} {reached:>8s} {minutes:>8s} "
               f"{episodes:>9} {ticks:>10s} {steady:>7s} {r['stopped_by']:>24s}")
-    summaries = [seed_summary([r for r in results if (r["method"], r["mode"]) == (m, mode)])
-                 for m in args.methods for mode in args.modes]
+    summaries = summarise(cells, results)
     print(f"\nmedian (range) over seeds {seeds.start}..{seeds.stop - 1}:")
     for s in summaries:
         steady = "" if s["steadiness"] is None else f", steadiness {s['steadiness']:.0%}"
@@ -329,11 +334,22 @@ def main(argv: list[str] | None = None) -> None:
         if paper is not None and throughput is not None:
             print(f"{method}: paper mode takes {paper / throughput:.2f}x the time of "
                   "throughput mode (medians)")
-    if args.out:
-        write_text_atomically(args.out, json.dumps(
-            {"provenance": made_by, "baseline_validation": baseline, "target": TARGET,
-             "seeds": list(seeds), "summary": summaries, "results": results},
-            indent=2) + "\n")
+
+
+def summarise(cells: list[tuple[str, str]], results: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One seed summary per (method, mode) that has results."""
+    return [seed_summary(done) for cell in cells
+            if (done := [r for r in results if (r["method"], r["mode"]) == cell])]
+
+
+def write_results(out: Path, made_by: dict[str, Any], baseline: float, seeds: range,
+                  cells: list[tuple[str, str]], results: list[dict[str, Any]],
+                  complete: bool) -> None:
+    """The results file: ``complete`` false while seeds are still to come."""
+    write_text_atomically(out, json.dumps(
+        {"provenance": made_by, "baseline_validation": baseline, "target": TARGET,
+         "seeds": list(seeds), "complete": complete, "summary": summarise(cells, results),
+         "results": results}, indent=2) + "\n")
 
 
 if __name__ == "__main__":

@@ -156,6 +156,7 @@ def test_the_results_file_names_the_code_and_machine_that_made_it(tmp_path, monk
     out = tmp_path / "ttt.json"
     time_to_target.main(["--methods", "dqn", "--modes", "fast", "--seeds", "3", "--out", str(out)])
     written = json.loads(out.read_text())
+    assert written["complete"] is True
     assert written["provenance"]["code"]["commit"] and written["provenance"]["machine"]["cores"]
     assert written["summary"][0]["minutes"] == {"median": 2.0, "min": 1.0, "max": 3.0}
 
@@ -174,6 +175,23 @@ def test_first_seed_trains_the_seeds_from_it(tmp_path, monkeypatch):
     time_to_target.main(["--methods", "dqn", "--modes", "fast", "--first-seed", "1", "--seeds", "2",
                          "--out", str(out)])
     assert trained == [1, 2] and json.loads(out.read_text())["seeds"] == [1, 2]
+
+
+def test_each_seed_is_written_as_it_lands_so_a_bench_that_dies_keeps_it(tmp_path, monkeypatch):
+    def fake_measure(method, mode, seed, *_):
+        if seed == 1:
+            raise RuntimeError("the second seed's validation did not start")
+        return {"method": method, "mode": mode, "seed": seed, "reached": True, "minutes": 1.5,
+                "episodes": 60, "env_ticks": 1000, "trained_min": 2.0, "stopped_by": "window"}
+
+    monkeypatch.setattr(time_to_target, "baseline_validation", lambda episodes: 1.0)
+    monkeypatch.setattr(time_to_target, "measure", fake_measure)
+    out = tmp_path / "ttt.json"
+    with pytest.raises(RuntimeError, match="second seed"):
+        time_to_target.main(["--methods", "dqn", "--modes", "fast", "--seeds", "2", "--out", str(out)])
+    written = json.loads(out.read_text())
+    assert written["complete"] is False and [r["seed"] for r in written["results"]] == [0]
+    assert written["summary"][0]["minutes"] == {"median": 1.5, "min": 1.5, "max": 1.5}
 
 
 def test_an_interrupted_bench_stops_the_training_run_it_started(tmp_path, monkeypatch):
