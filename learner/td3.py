@@ -69,6 +69,12 @@ class TD3Config(OffPolicySettings):
     The actor of a fast run changes a great deal within one episode, and its greedy snapshots
     can fail where its exploring episodes succeed (docs/training.md). 0: off, the paper."""
 
+    @property
+    def actor_critic_rates(self) -> tuple[float, float]:
+        """``learning_rates`` as (actor, critic) step sizes, a name looked up."""
+        rates = self.learning_rates
+        return rates if isinstance(rates, tuple) else LEARNING_RATES[rates]
+
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.n_critics < 1 or self.policy_delay < 1:
@@ -77,9 +83,9 @@ class TD3Config(OffPolicySettings):
             raise ValueError("noise scales must not be negative")
         if not 0.0 < self.tau <= 1.0:
             raise ValueError(f"tau must be in (0, 1], got {self.tau}")
-        if isinstance(self.learning_rates, tuple) and not min(self.learning_rates) > 0.0:
+        if not min(self.actor_critic_rates) > 0.0:
             raise ValueError("learning_rates [actor, critic] must be positive, "
-                             f"got {list(self.learning_rates)}")
+                             f"got {list(self.actor_critic_rates)}")
         if not 0.0 <= self.actor_average_tau <= 1.0:
             raise ValueError(f"actor_average_tau must be in [0, 1] (0: off), got {self.actor_average_tau}")
 
@@ -108,8 +114,7 @@ class TD3:
                              in ((self.actor_target, self.actor), (self.critics_target, self.critics))]
         self.average_pair = (None if self.actor_average is None else
                              (list(self.actor_average.parameters()), list(self.actor.parameters())))
-        actor_lr, critic_lr = (config.learning_rates if isinstance(config.learning_rates, tuple)
-                               else LEARNING_RATES[config.learning_rates])
+        actor_lr, critic_lr = config.actor_critic_rates
         self.actor_optimizer = adam(self.actor.parameters(), actor_lr)
         self.critic_optimizer = adam(self.critics.parameters(), critic_lr)
         self.scale = TorchObservationScaler(device)
