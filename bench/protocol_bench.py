@@ -18,7 +18,9 @@ Prints, as medians over interleaved rounds:
     learner's non-blocking receive after its poll), against the bare echo: what polling costs;
   * (g) the same round trips with both sides spinning on non-blocking receives, so that neither
     process ever sleeps: what is left of the codec's overhead when no process has to wake up
-    (it keeps both cores busy, so it is a measurement, not a way to run).
+    (it keeps both cores busy, so it is a measurement, not a way to run);
+  * (h) the round trips of (c) over ipc:// (a Unix-domain socket) instead of tcp loopback, which
+    ``endpoint: ipc://PATH`` in a run's config selects.
 
 ``round_trip_figures()`` returns (c) as numbers, for bench/all.py's table.
 """
@@ -146,19 +148,30 @@ Waiting = Literal["block", "poll", "spin"]
 """How each side waits for the other's message: a blocking receive, a Poller as the project's
 processes use, or a loop of non-blocking receives that never sleeps."""
 
+Transport = Literal["tcp", "ipc"]
 
-def serve(conn: Connection, waiting: Waiting) -> None:
+
+def _bind(router: zmq.Socket, transport: Transport, folder: str) -> str:
+    """Bind to a free loopback port or a socket file in ``folder``; the endpoint to connect to."""
+    if transport == "ipc":
+        router.bind(endpoint := f"ipc://{folder}/bench.sock")
+        return endpoint
+    return f"tcp://127.0.0.1:{router.bind_to_random_port('tcp://127.0.0.1')}"
+
+
+def serve(conn: Connection, waiting: Waiting, transport: Transport = "tcp", folder: str = "") -> None:
     """The learner side, in its own process: answer each [mode, frame] from a DEALER.
 
     Mode b"1" or b"2" decodes the Step and encodes its Act in that version; mode b"bare" sends
     back the Act frame that one of those last produced for a Step frame of that size (so bare
     and codec move the same bytes); mode b"stop" ends the process. ``waiting``: "poll" waits in
-    a Poller and receives without blocking, as learner/server.py does.
+    a Poller and receives without blocking, as learner/server.py does; ``folder`` holds the
+    socket file of an ipc ``transport``.
     """
     context = zmq.Context()
     router = context.socket(zmq.ROUTER)
     router.linger = 0
-    conn.send(router.bind_to_random_port("tcp://127.0.0.1"))
+    conn.send(_bind(router, transport, folder))
     poller = zmq.Poller()
     poller.register(router, zmq.POLLIN)
     replies: dict[int, bytes] = {}
@@ -190,10 +203,17 @@ def _spin(receive: Callable[[], Any]) -> Any:
     raise RuntimeError("no answer")
 
 
-def bench_zmq(calls: int, rounds: int, waiting: Waiting = "block") -> dict[int, dict[str, float]]:
+def bench_zmq(calls: int, rounds: int, waiting: Waiting = "block",
+              transport: Transport = "tcp") -> dict[int, dict[str, float]]:
+    with tempfile.TemporaryDirectory() as folder:
+        return _bench_zmq_in(folder, calls, rounds, waiting, transport)
+
+
+def _bench_zmq_in(folder: str, calls: int, rounds: int, waiting: Waiting,
+                  transport: Transport) -> dict[int, dict[str, float]]:
     spawn = multiprocessing.get_context("spawn")
     ours, theirs = spawn.Pipe()
-    peer = spawn.Process(target=serve, args=(theirs, waiting), daemon=True)
+    peer = spawn.Process(target=serve, args=(theirs, waiting, transport, folder), daemon=True)
     peer.start()
     context = zmq.Context()
     dealer = context.socket(zmq.DEALER)
@@ -203,7 +223,7 @@ def bench_zmq(calls: int, rounds: int, waiting: Waiting = "block") -> dict[int, 
     try:
         if not ours.poll(TIMEOUT_MS / 1000):
             raise RuntimeError("the ROUTER process did not start")
-        dealer.connect(f"tcp://127.0.0.1:{ours.recv()}")
+        dealer.connect(ours.recv())
         receive: Callable[[], bytes] = dealer.recv
         if waiting == "poll":
             monitor = dealer.get_monitor_socket(zmq.EVENT_DISCONNECTED)
@@ -330,7 +350,7 @@ def bench_floor(envs: int, calls: int, rounds: int) -> dict[str, float]:
 
 
 def main(argv: list[str] | None = None) -> dict[int, dict[str, float]]:
-    """Print (a)-(f); return (c) (``round_trip_figures``), for bench.all."""
+    """Print (a)-(h); return (c) (``round_trip_figures``), for bench.all."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="10x fewer calls, 3 rounds")
     args = parser.parse_args(argv)
@@ -367,6 +387,8 @@ def main(argv: list[str] | None = None) -> dict[int, dict[str, float]]:
     _print_round_trips(_with_overheads(bench_zmq(2000 // scale, rounds, waiting="poll")))
     print("(g) round trip as (c), both sides spinning on non-blocking receives: no process sleeps")
     _print_round_trips(_with_overheads(bench_zmq(2000 // scale, rounds, waiting="spin")))
+    print("(h) round trip as (c) over ipc:// (a Unix-domain socket) instead of tcp loopback")
+    _print_round_trips(_with_overheads(bench_zmq(2000 // scale, rounds, transport="ipc")))
     return trips
 
 
