@@ -20,7 +20,10 @@ Prints, as medians over interleaved rounds:
     process ever sleeps: what is left of the codec's overhead when no process has to wake up
     (it keeps both cores busy, so it is a measurement, not a way to run);
   * (h) the round trips of (c) over ipc:// (a Unix-domain socket) instead of tcp loopback, which
-    ``endpoint: ipc://PATH`` in a run's config selects.
+    ``endpoint: ipc://PATH`` in a run's config selects;
+  * (i) the round trips of (c) with the ROUTER a thread of this process, over inproc://: no
+    ZeroMQ I/O thread and no second process to wake, one GIL for both sides; what a simulator
+    run inside the learner's process would pay.
 
 ``round_trip_figures()`` returns (c) as numbers, for bench/all.py's table.
 """
@@ -32,10 +35,12 @@ import contextlib
 import multiprocessing
 import statistics
 import tempfile
+import threading
 import time
 from collections.abc import Callable
 from functools import partial
 from multiprocessing.connection import Connection
+from multiprocessing.process import BaseProcess
 from pathlib import Path
 from typing import Any, Literal
 
@@ -148,19 +153,22 @@ Waiting = Literal["block", "poll", "spin"]
 """How each side waits for the other's message: a blocking receive, a Poller as the project's
 processes use, or a loop of non-blocking receives that never sleeps."""
 
-Transport = Literal["tcp", "ipc"]
+Transport = Literal["tcp", "ipc", "inproc"]
 
 
 def _bind(router: zmq.Socket, transport: Transport, folder: str) -> str:
-    """Bind to a free loopback port or a socket file in ``folder``; the endpoint to connect to."""
-    if transport == "ipc":
-        router.bind(endpoint := f"ipc://{folder}/bench.sock")
+    """Bind to a free loopback port, a socket file in ``folder`` or an in-process name; the
+    endpoint to connect to."""
+    if transport != "tcp":
+        router.bind(endpoint := f"ipc://{folder}/bench.sock" if transport == "ipc" else "inproc://bench")
         return endpoint
     return f"tcp://127.0.0.1:{router.bind_to_random_port('tcp://127.0.0.1')}"
 
 
-def serve(conn: Connection, waiting: Waiting, transport: Transport = "tcp", folder: str = "") -> None:
-    """The learner side, in its own process: answer each [mode, frame] from a DEALER.
+def serve(conn: Connection, waiting: Waiting, transport: Transport = "tcp", folder: str = "",
+          context: zmq.Context | None = None) -> None:
+    """The learner side, in its own process (or a thread sharing the DEALER's ``context``, for
+    inproc): answer each [mode, frame] from a DEALER.
 
     Mode b"1" or b"2" decodes the Step and encodes its Act in that version; mode b"bare" sends
     back the Act frame that one of those last produced for a Step frame of that size (so bare
@@ -168,7 +176,8 @@ def serve(conn: Connection, waiting: Waiting, transport: Transport = "tcp", fold
     a Poller and receives without blocking, as learner/server.py does; ``folder`` holds the
     socket file of an ipc ``transport``.
     """
-    context = zmq.Context()
+    own_context = context is None
+    context = context or zmq.Context()
     router = context.socket(zmq.ROUTER)
     router.linger = 0
     conn.send(_bind(router, transport, folder))
@@ -191,7 +200,8 @@ def serve(conn: Connection, waiting: Waiting, transport: Transport = "tcp", fold
         if mode == b"stop":
             break
     router.close()
-    context.term()
+    if own_context:
+        context.term()
 
 
 def _spin(receive: Callable[[], Any]) -> Any:
@@ -213,9 +223,14 @@ def _bench_zmq_in(folder: str, calls: int, rounds: int, waiting: Waiting,
                   transport: Transport) -> dict[int, dict[str, float]]:
     spawn = multiprocessing.get_context("spawn")
     ours, theirs = spawn.Pipe()
-    peer = spawn.Process(target=serve, args=(theirs, waiting, transport, folder), daemon=True)
-    peer.start()
     context = zmq.Context()
+    peer: threading.Thread | BaseProcess
+    if transport == "inproc":
+        peer = threading.Thread(target=serve, args=(theirs, waiting, transport, folder, context),
+                                daemon=True)
+    else:
+        peer = spawn.Process(target=serve, args=(theirs, waiting, transport, folder), daemon=True)
+    peer.start()
     dealer = context.socket(zmq.DEALER)
     dealer.linger = 0
     dealer.rcvtimeo = TIMEOUT_MS
@@ -235,13 +250,14 @@ def _bench_zmq_in(folder: str, calls: int, rounds: int, waiting: Waiting,
         with contextlib.suppress(zmq.Again):  # never connected: the peer is terminated below
             dealer.send_multipart([b"stop", b""], flags=zmq.NOBLOCK)
         peer.join(TIMEOUT_MS / 1000)
-        if peer.is_alive():
+        if isinstance(peer, BaseProcess) and peer.is_alive():
             peer.terminate()
         if monitor is not None:
             dealer.disable_monitor()
             monitor.close(linger=0)
         dealer.close()
-        context.term()
+        if not peer.is_alive():  # a thread still serving would hold term() forever
+            context.term()
 
 
 def _polled_receiver(dealer: zmq.Socket, monitor: zmq.Socket) -> Callable[[], bytes]:
@@ -350,7 +366,7 @@ def bench_floor(envs: int, calls: int, rounds: int) -> dict[str, float]:
 
 
 def main(argv: list[str] | None = None) -> dict[int, dict[str, float]]:
-    """Print (a)-(h); return (c) (``round_trip_figures``), for bench.all."""
+    """Print (a)-(i); return (c) (``round_trip_figures``), for bench.all."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="10x fewer calls, 3 rounds")
     args = parser.parse_args(argv)
@@ -389,6 +405,8 @@ def main(argv: list[str] | None = None) -> dict[int, dict[str, float]]:
     _print_round_trips(_with_overheads(bench_zmq(2000 // scale, rounds, waiting="spin")))
     print("(h) round trip as (c) over ipc:// (a Unix-domain socket) instead of tcp loopback")
     _print_round_trips(_with_overheads(bench_zmq(2000 // scale, rounds, transport="ipc")))
+    print("(i) round trip as (c), the ROUTER a thread of this process over inproc://")
+    _print_round_trips(_with_overheads(bench_zmq(2000 // scale, rounds, transport="inproc")))
     return trips
 
 
