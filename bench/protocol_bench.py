@@ -159,10 +159,11 @@ Transport = Literal["tcp", "ipc", "inproc"]
 def _bind(router: zmq.Socket, transport: Transport, folder: str) -> str:
     """Bind to a free loopback port, a socket file in ``folder`` or an in-process name; the
     endpoint to connect to."""
-    if transport != "tcp":
-        router.bind(endpoint := f"ipc://{folder}/bench.sock" if transport == "ipc" else "inproc://bench")
-        return endpoint
-    return f"tcp://127.0.0.1:{router.bind_to_random_port('tcp://127.0.0.1')}"
+    if transport == "tcp":
+        return f"tcp://127.0.0.1:{router.bind_to_random_port('tcp://127.0.0.1')}"
+    endpoint = f"ipc://{folder}/bench.sock" if transport == "ipc" else "inproc://bench"
+    router.bind(endpoint)
+    return endpoint
 
 
 def serve(conn: Connection, waiting: Waiting, transport: Transport = "tcp", folder: str = "",
@@ -250,13 +251,14 @@ def _bench_zmq_in(folder: str, calls: int, rounds: int, waiting: Waiting,
         with contextlib.suppress(zmq.Again):  # never connected: the peer is terminated below
             dealer.send_multipart([b"stop", b""], flags=zmq.NOBLOCK)
         peer.join(TIMEOUT_MS / 1000)
-        if isinstance(peer, BaseProcess) and peer.is_alive():
+        stuck_thread = peer.is_alive() and not isinstance(peer, BaseProcess)
+        if peer.is_alive() and not stuck_thread:
             peer.terminate()
         if monitor is not None:
             dealer.disable_monitor()
             monitor.close(linger=0)
         dealer.close()
-        if not peer.is_alive():  # a thread still serving would hold term() forever
+        if not stuck_thread:  # a thread's socket still open in this context would hold term() forever
             context.term()
 
 
