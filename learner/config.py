@@ -7,6 +7,7 @@ written into every run directory.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -230,11 +231,26 @@ def load_config(path: str | Path | None, overrides: dict[str, Any] | None = None
         raise ConfigError(f"{path or 'config'}: {err}") from None
 
 
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader, reading ``1e-4`` as the number YAML 1.2 says it is: PyYAML follows
+    YAML 1.1, whose floats need a dot (``1.0e-4``), and reads ``1e-4`` as a string."""
+
+
+_Loader.add_implicit_resolver("tag:yaml.org,2002:float",
+                              re.compile(r"^[-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)[eE][-+]?[0-9]+$"),
+                              list("-+.0123456789"))
+
+
+def parse_yaml(text: str) -> Any:
+    """Plain data of a YAML document (a config file, a ``--set`` value), exponents as numbers."""
+    return yaml.load(text, Loader=_Loader)  # noqa: S506 - _Loader is a SafeLoader
+
+
 def read_yaml(path: str | Path, what: str) -> Any:
     """The plain data of YAML file ``path`` (a ``what``: config, study), ``{}`` when empty; a
     ConfigError in one line naming the file when it cannot be read or parsed."""
     try:
-        return yaml.safe_load(Path(path).read_text()) or {}
+        return parse_yaml(Path(path).read_text()) or {}
     except OSError as err:
         raise ConfigError(f"cannot read {what} {path}: {err.strerror}") from None
     except yaml.YAMLError as err:

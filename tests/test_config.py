@@ -2,7 +2,7 @@
 
 import pytest
 
-from learner.config import ConfigError, load_config
+from learner.config import ConfigError, load_config, parse_yaml
 from tests.conftest import ROOT
 
 
@@ -44,6 +44,16 @@ def test_overrides_are_checked_like_yaml(tmp_path):
     assert config.episodes.robots == 8 and config.world.goal == "fixed"
     with pytest.raises(ConfigError, match="episodes.nope: unknown key"):
         load_config(None, {"episodes.nope": 1})
+
+
+@pytest.mark.parametrize(("text", "number"), [("1e-4", 1e-4), ("-2.5E+3", -2500.0), ("3e2", 300.0),
+                                             (".5e1", 5.0), ("1.0e-4", 1e-4)])
+def test_exponents_read_as_numbers(tmp_path, text, number):
+    # PyYAML's YAML 1.1 reads 1e-4 as a string; a config file and --set both read it as a number.
+    assert parse_yaml(text) == number
+    config = load_config(write(tmp_path, f"policy: dqn\nalgorithm: {{learning_rate: {text}}}"))
+    assert config.algorithm["learning_rate"] == number
+    assert parse_yaml("1e") == "1e" and parse_yaml("e5") == "e5"
 
 
 def test_unreadable_and_invalid_yaml(tmp_path):

@@ -11,10 +11,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from learner.atomic import StorageError, write_text_atomically
-from learner.config import ConfigError, ExperimentConfig, load_config, resumed_config
+from learner.config import ConfigError, ExperimentConfig, load_config, parse_yaml, resumed_config
 from learner.run_dir import CONFIG_FILE, MESSAGE_LOG_FILE, new_run_dir
 from protocol.log import MessageLogError
 from protocol.messages import PROTOCOL_VERSIONS
@@ -218,7 +216,7 @@ def _overrides(pairs: list[str]) -> dict[str, Any]:
         key, sep, value = pair.partition("=")
         if not sep or not key:
             raise ConfigError(f"--set expects KEY=VALUE, got {pair!r}")
-        overrides[key.strip()] = yaml.safe_load(value)
+        overrides[key.strip()] = parse_yaml(value)
     return overrides
 
 
