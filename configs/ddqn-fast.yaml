@@ -1,12 +1,12 @@
-# DDQN with the fast DQN setting (configs/dqn-fast.yaml): throughput mode, a shorter horizon
-# (gamma 0.999) and a 3x learning rate, trained until a checkpoint validates at 95 % (46 of 48);
+# DDQN with the fast DQN setting (configs/dqn-fast.yaml): throughput mode, a short horizon
+# (gamma 0.99) and a 3x learning rate, trained until a checkpoint validates at 95 % (46 of 48);
 # key by key against the paper in docs/training.md (The fast DQN setting).
 name: ddqn-fast
 seed: 0
 policy: ddqn
 message_log: false
 algorithm:
-  gamma: 0.999
+  gamma: 0.99
   learning_rate: 3.0e-4
   epsilon_decay_per_step: 4.0e-6
 episodes:

@@ -1,12 +1,13 @@
 # `make run`: the fastest DQN setting found on the 2-core development VM — throughput mode, a
-# shorter horizon (gamma 0.999) and a 3x learning rate — trained until a checkpoint validates at
-# 95 % (46 of 48); key by key against the paper in docs/training.md (The fast DQN setting).
+# short horizon (gamma 0.99, which keeps the values from drifting once the policy is good) and a
+# 3x learning rate — trained until a checkpoint validates at 95 % (46 of 48); key by key against
+# the paper in docs/training.md (The fast DQN setting).
 name: dqn-fast
 seed: 0
 policy: dqn
 message_log: false
 algorithm:
-  gamma: 0.999
+  gamma: 0.99
   learning_rate: 3.0e-4
   epsilon_decay_per_step: 4.0e-6
 episodes:
