@@ -11,7 +11,7 @@ not batched. Failures are refused: SB3 cannot leave a failed robot's slot out of
 
 --total-steps counts vector steps (one tick of every world); the hyperparameters follow the
 learner's DQN (docs/task.md, The learners) where SB3 has the same knob; --gamma and --learning-rate
-give configs/dqn-fast.yaml's shorter horizon and larger step (0.999, 3e-4). At
+give a shorter horizon and a larger step (0.999 and 3e-4 solved the open arena; docs/envs.md). At
 the end the greedy policy is tested on the first --eval-episodes seeds of the test stream and one line is
 printed:   result: success_rate=... episodes=... wall_s=...
 """
@@ -111,7 +111,7 @@ def main() -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--eval-episodes", type=int, default=20)
     p.add_argument("--eval-max-ticks", type=int, default=4500)
-    p.add_argument("--gamma", type=float, default=0.99997, help="the paper's; dqn-fast: 0.999")
+    p.add_argument("--gamma", type=float, default=0.99997, help="the paper's; 0.999 solved the open arena")
     p.add_argument("--learning-rate", type=float, default=1e-4, help="the paper's; dqn-fast: 3e-4")
     args = p.parse_args()
     torch.set_num_threads(1)
