@@ -243,7 +243,7 @@ _Loader.add_implicit_resolver("tag:yaml.org,2002:float",
 
 def parse_yaml(text: str) -> Any:
     """Plain data of a YAML document (a config file, a ``--set`` value), exponents as numbers."""
-    return yaml.load(text, Loader=_Loader)  # noqa: S506 - _Loader is a SafeLoader
+    return yaml.load(text, Loader=_Loader)  # a SafeLoader: plain data, never Python objects
 
 
 def read_yaml(path: str | Path, what: str) -> Any:

@@ -53,7 +53,10 @@ def test_exponents_read_as_numbers(tmp_path, text, number):
     assert parse_yaml(text) == number
     config = load_config(write(tmp_path, f"policy: dqn\nalgorithm: {{learning_rate: {text}}}"))
     assert config.algorithm["learning_rate"] == number
-    assert parse_yaml("1e") == "1e" and parse_yaml("e5") == "e5"
+
+
+def test_exponent_lookalikes_stay_strings():
+    assert parse_yaml("1e") == "1e" and parse_yaml("e5") == "e5" and parse_yaml("1e-4x") == "1e-4x"
 
 
 def test_unreadable_and_invalid_yaml(tmp_path):
