@@ -122,6 +122,7 @@ class DQN:
             loss = loss_fn(q, target)
             self.optimizer.zero_grad(set_to_none=True)
             loss.backward()
+        self.optimizer.set_step_size_fraction(self.config.step_size_fraction(self.learn_steps))
         self.optimizer.step()
         self.learn_steps += 1
         if self.learn_steps % self.config.target_update_interval == 0:

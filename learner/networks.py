@@ -88,6 +88,11 @@ class FusedAdam(torch.optim.Adam):
         if len(self.param_groups) != 1:
             raise ValueError("FusedAdam takes one parameter group")
         self._params: list[torch.Tensor] = self.param_groups[0]["params"]
+        self.configured_lr = lr
+
+    def set_step_size_fraction(self, fraction: float) -> None:
+        """Steps from now on are ``fraction`` of the configured step size (a decay schedule)."""
+        self.param_groups[0]["lr"] = self.configured_lr * fraction
 
     @torch.no_grad()
     def step(self, closure=None):  # noqa: ANN001, ANN201 - torch's signature

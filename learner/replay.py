@@ -63,13 +63,32 @@ class OffPolicySettings:
     """Every reward is multiplied by this before it is learned from. A positive scale leaves the
     best policy as it is but puts the values in reach of Adam's steps: at the paper's reward
     (about -2 a tick) they are thousands for any long horizon."""
+    learning_rate_decay_steps: int = 0
+    """Learning steps over which every Adam step size falls linearly from its configured value
+    to ``learning_rate_end_fraction`` of it, then stays there; 0 keeps it constant (the paper's).
+    Smaller late steps move a learned network less between checkpoints."""
+    learning_rate_end_fraction: float = 1.0
+    """Where the decay ends, as a fraction of each configured step size."""
 
     def __post_init__(self) -> None:
         if not self.reward_scale > 0.0:
             raise ValueError(f"reward_scale must be positive, got {self.reward_scale}")
+        if self.learning_rate_decay_steps < 0:
+            raise ValueError("learning_rate_decay_steps must be 0 (constant) or more, "
+                             f"got {self.learning_rate_decay_steps}")
+        if not 0.0 < self.learning_rate_end_fraction <= 1.0:
+            raise ValueError("learning_rate_end_fraction must be in (0, 1], "
+                             f"got {self.learning_rate_end_fraction}")
         if self.learning_starts < self.batch_size:
             raise ValueError(f"learning_starts ({self.learning_starts}) must be at least "
                              f"batch_size ({self.batch_size})")
+
+    def step_size_fraction(self, learn_steps: int) -> float:
+        """The share of the configured step sizes the next learning step takes."""
+        if not self.learning_rate_decay_steps:
+            return 1.0
+        progress = min(1.0, learn_steps / self.learning_rate_decay_steps)
+        return 1.0 - (1.0 - self.learning_rate_end_fraction) * progress
 
 
 class ReplayBuffer:

@@ -167,9 +167,11 @@ class TD3:
         target = self.td_target(batch)
         qs = [critic(obs, batch.actions) for critic in self.critics]
         critic_loss = sum(F.mse_loss(q, target) for q in qs)
+        step_size_fraction = self.config.step_size_fraction(self.learn_steps)
 
         self.critic_optimizer.zero_grad(set_to_none=True)
         critic_loss.backward()
+        self.critic_optimizer.set_step_size_fraction(step_size_fraction)
         self.critic_optimizer.step()
         self.learn_steps += 1
         info = {"critic_loss": critic_loss.item(), "q_mean": qs[0].mean().item()}
@@ -182,6 +184,7 @@ class TD3:
             set_requires_grad(self.critic_parameters, True)
             self.actor_optimizer.zero_grad(set_to_none=True)
             actor_loss.backward()
+            self.actor_optimizer.set_step_size_fraction(step_size_fraction)
             self.actor_optimizer.step()
             for target, online in self.polyak_pairs:
                 polyak_update(target, online, self.config.tau)

@@ -11,7 +11,7 @@ import torch
 
 from learner.algorithms import ALGORITHMS, default_config, make_algorithm, resolve_device
 from learner.dqn import DQN, DQNConfig
-from learner.replay import ReplayBuffer
+from learner.replay import Batch, ReplayBuffer
 from learner.td3 import TD3, TD3Config
 from protocol.schema import SchemaError
 
@@ -165,3 +165,57 @@ def test_device_resolution():
             resolve_device("cuda")
     with pytest.raises(ValueError, match="tpu"):
         resolve_device("tpu")
+
+
+def optimisers(algo) -> list[torch.optim.Optimizer]:
+    return [algo.optimizer] if isinstance(algo, DQN) else [algo.critic_optimizer, algo.actor_optimizer]
+
+
+@pytest.mark.parametrize("name", sorted(ALGORITHMS))
+def test_step_sizes_decay_linearly_with_the_learning_steps_then_hold(name):
+    small = {"hidden_sizes": [8]} if name in ("dqn", "ddqn") else \
+        {"actor_hidden_sizes": [8], "critic_hidden_sizes": [8], "policy_delay": 1}
+    algo = make_algorithm(name, {**small, "batch_size": 4, "learning_starts": 4,
+                                 "learning_rate_decay_steps": 4,
+                                 "learning_rate_end_fraction": 0.5}, seed=0, device="cpu")
+    replay = ReplayBuffer(16, algo.space.action_shape, algo.space.action_dtype)
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(16, 31)).astype(np.float32)
+    replay.add_batch(obs, algo.act(obs, explore=True), rng.normal(size=16), obs[::-1],
+                     np.zeros(16, bool), np.zeros(16, bool))
+    configured = [opt.param_groups[0]["lr"] for opt in optimisers(algo)]
+    taken = []
+    for _ in range(6):
+        algo.update(replay.sample(4, rng))
+        taken.append([opt.param_groups[0]["lr"] / lr for opt, lr in
+                      zip(optimisers(algo), configured, strict=True)])
+    # each step takes the fraction its learning steps so far give: 0, 1, 2, 3, then 4 and more
+    for fractions, expected in zip(taken, [1.0, 0.875, 0.75, 0.625, 0.5, 0.5], strict=True):
+        assert fractions == pytest.approx([expected] * len(configured))
+
+
+def test_a_decayed_step_moves_the_weights_by_its_fraction_of_the_step():
+    """Adam's step is proportional to its step size, so with the same gradients the second
+    step of a run decaying to half over one learning step is half the constant run's."""
+    runs = [make_algorithm("dqn", {"hidden_sizes": [8], "batch_size": 4, "learning_starts": 4,
+                                   **decay}, seed=0, device="cpu")
+            for decay in ({}, {"learning_rate_decay_steps": 1, "learning_rate_end_fraction": 0.5})]
+    rng = np.random.default_rng(1)
+    batch = (torch.from_numpy(rng.normal(size=(4, 31)).astype(np.float32)),
+             torch.tensor([0, 3, 5, 8]), torch.ones(4), torch.zeros(4, 31),
+             torch.ones(4, dtype=torch.bool), torch.zeros(4, dtype=torch.bool))
+    moves = []
+    for algo in runs:
+        algo.update(Batch(*batch))
+        before = algo.q.net[0].weight.detach().clone()
+        algo.update(Batch(*batch))
+        moves.append(algo.q.net[0].weight.detach() - before)
+    torch.testing.assert_close(moves[1], 0.5 * moves[0])
+
+
+@pytest.mark.parametrize(("key", "value"), [("learning_rate_decay_steps", -1),
+                                            ("learning_rate_end_fraction", 0.0),
+                                            ("learning_rate_end_fraction", 1.5)])
+def test_a_step_size_decay_out_of_range_is_refused_by_name(key, value):
+    with pytest.raises(SchemaError, match=key):
+        make_algorithm("dqn", {key: value})
