@@ -171,8 +171,9 @@ def optimisers(algo) -> list[torch.optim.Optimizer]:
     return [algo.optimizer] if isinstance(algo, DQN) else [algo.critic_optimizer, algo.actor_optimizer]
 
 
-@pytest.mark.parametrize("name", sorted(ALGORITHMS))
-def test_step_sizes_decay_linearly_with_the_learning_steps_then_hold(name):
+def decaying(name: str):
+    """A small ``name`` learner whose step sizes fall to half over 4 learning steps, and a
+    replay memory to sample its batches from."""
     small = {"hidden_sizes": [8]} if name in ("dqn", "ddqn") else \
         {"actor_hidden_sizes": [8], "critic_hidden_sizes": [8], "policy_delay": 1}
     algo = make_algorithm(name, {**small, "batch_size": 4, "learning_starts": 4,
@@ -183,15 +184,36 @@ def test_step_sizes_decay_linearly_with_the_learning_steps_then_hold(name):
     obs = rng.normal(size=(16, 31)).astype(np.float32)
     replay.add_batch(obs, algo.act(obs, explore=True), rng.normal(size=16), obs[::-1],
                      np.zeros(16, bool), np.zeros(16, bool))
-    configured = [opt.param_groups[0]["lr"] for opt in optimisers(algo)]
-    taken = []
-    for _ in range(6):
-        algo.update(replay.sample(4, rng))
-        taken.append([opt.param_groups[0]["lr"] / lr for opt, lr in
-                      zip(optimisers(algo), configured, strict=True)])
+    return algo, replay
+
+
+def step_size_fractions(algo) -> list[float]:
+    configured = algo.config.actor_critic_rates[::-1] if isinstance(algo, TD3) else \
+        (algo.config.learning_rate,)
+    return [opt.param_groups[0]["lr"] / lr for opt, lr in
+            zip(optimisers(algo), configured, strict=True)]
+
+
+@pytest.mark.parametrize("name", sorted(ALGORITHMS))
+def test_step_sizes_decay_linearly_with_the_learning_steps_then_hold(name):
+    algo, replay = decaying(name)
+    rng = np.random.default_rng(0)
     # each step takes the fraction its learning steps so far give: 0, 1, 2, 3, then 4 and more
-    for fractions, expected in zip(taken, [1.0, 0.875, 0.75, 0.625, 0.5, 0.5], strict=True):
-        assert fractions == pytest.approx([expected] * len(configured))
+    for expected in [1.0, 0.875, 0.75, 0.625, 0.5, 0.5]:
+        algo.update(replay.sample(4, rng))
+        assert step_size_fractions(algo) == pytest.approx([expected] * len(optimisers(algo)))
+
+
+@pytest.mark.parametrize("name", ["dqn", "td3"])
+def test_a_resumed_learner_continues_the_step_size_schedule(name):
+    algo, replay = decaying(name)
+    rng = np.random.default_rng(0)
+    for _ in range(2):
+        algo.update(replay.sample(4, rng))
+    resumed, _ = decaying(name)
+    resumed.load_state_dict(algo.state_dict())
+    resumed.update(replay.sample(4, rng))
+    assert step_size_fractions(resumed) == pytest.approx([0.75] * len(optimisers(resumed)))
 
 
 def test_a_decayed_step_moves_the_weights_by_its_fraction_of_the_step():
