@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import json
 import re
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from tests.conftest import ROOT
@@ -32,3 +34,27 @@ def test_sb3_adapter_refuses_failures():
                            "from examples.sb3_dqn import SB3Robots; SB3Robots(1, 0, failures=0.5)"],
                           cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert done.returncode != 0 and "failures=0" in done.stderr
+
+
+def test_failure_modes_prints_each_greedy_episode_and_a_count(tmp_path):
+    out = tmp_path / "endings.json"
+    done = subprocess.run([sys.executable, "examples/failure_modes.py", "models/dqn-fast-open-4.pt",
+                           "--episodes", "1", "--max-ticks", "50", "--out", str(out)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "result: success=0 wall=0 slow=1 failed=0 episodes=1" in done.stdout
+    (episode,) = json.loads(out.read_text())["episodes"]
+    assert episode["ticks"] == 50 and episode["ending"] == "slow"
+    assert 0.0 < episode["mean_speed_cm_s"] < 10.0  # the robots' top speed is 10 cm/s
+
+
+def test_failure_modes_tells_a_wall_from_a_slow_time_out():
+    from examples.failure_modes import WALL_TICKS, classify
+
+    pinned = np.tile([-3.0, -4.5], (WALL_TICKS + 1, 1))  # held against the bottom wall
+    crawling = np.linspace([-7.0, 0.0], [-2.0, 0.0], 4500)
+    assert classify(pinned, success=False, timed_out=True) == "wall"
+    assert classify(pinned[:WALL_TICKS], success=False, timed_out=True) == "slow"
+    assert classify(crawling, success=False, timed_out=True) == "slow"
+    assert classify(crawling, success=False, timed_out=False) == "failed"
+    assert classify(pinned, success=True, timed_out=False) == "success"

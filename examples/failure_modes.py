@@ -1,0 +1,104 @@
+"""How a trained checkpoint's greedy episodes end, one line each, through the PettingZoo env.
+
+    python examples/failure_modes.py models/dqn-fast-open-4.pt --episodes 20
+
+The episodes are those `tether select` validates on (``--stream validation``, the run seed 0
+unless ``--run-seed``) or `tether eval` tests on (``--stream test``), with the robots and
+scenario the checkpoint was trained on, and the checkpoint acts greedily, as it does there.
+Each episode is one of:
+- ``success``: the cylinder reached the goal;
+- ``wall``: a time-out with the cylinder's centre within ``WALL_MARGIN_M`` of the arena's border
+  for more than ``WALL_TICKS`` ticks: driven into a wall and held there;
+- ``slow``: any other time-out: the aggregate crawled, wandered or stalled in the open;
+- ``failed``: every robot failed before the end (the ``failures`` scenario).
+with its ticks, the cylinder's mean speed and the distance it had left to the goal.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+import tether.envs
+from learner.checkpoint import load_checkpoint
+from learner.seeds import episode_seed
+from learner.trainer import load_trained
+from protocol.world import GATE_OPEN_M
+from sim_server.physics import ARENA_HALF_LENGTH_M, ARENA_HALF_WIDTH_M
+
+WALL_MARGIN_M = 0.8
+"""The cylinder (radius 0.5 m) with robots on its wall side is pressed against it within this."""
+WALL_TICKS = 500
+TICK_S = 0.1
+
+
+def classify(path: np.ndarray, success: bool, timed_out: bool) -> str:
+    """The ending of an episode whose cylinder centre went through ``path`` (T, 2), in metres."""
+    if success:
+        return "success"
+    if not timed_out:
+        return "failed"
+    near_wall = ((np.abs(path[:, 0]) > ARENA_HALF_LENGTH_M - WALL_MARGIN_M)
+                 | (np.abs(path[:, 1]) > ARENA_HALF_WIDTH_M - WALL_MARGIN_M))
+    return "wall" if near_wall.sum() > WALL_TICKS else "slow"
+
+
+def run_episode(algorithm, env, seed: int) -> dict:
+    """One greedy episode: its ending, ticks, mean cylinder speed and distance left."""
+    obs, _ = env.reset(seed=seed)
+    goal, path = env.state()[0:2], [env.state()[2:4]]
+    success = timed_out = False
+    while env.agents:
+        agents = list(env.agents)
+        actions = algorithm.act(np.stack([obs[a] for a in agents]), explore=False)
+        obs, _, _, truncations, infos = env.step(dict(zip(agents, actions, strict=True)))
+        path.append(env.state()[2:4])
+        success = success or any(info["success"] for info in infos.values())
+        timed_out = timed_out or any(truncations.values())
+    path = np.array(path)
+    ticks = len(path) - 1
+    travelled_m = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+    return {
+        "seed": seed,
+        "ending": classify(path, success, timed_out),
+        "ticks": ticks,
+        "mean_speed_cm_s": round(travelled_m / (ticks * TICK_S) * 100.0, 2),
+        "goal_distance_m": round(float(np.hypot(*(path[-1] - goal))), 2),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("checkpoint", type=Path)
+    parser.add_argument("--episodes", type=int, default=20)
+    parser.add_argument("--stream", choices=("validation", "test"), default="validation")
+    parser.add_argument("--run-seed", type=int, default=0)
+    parser.add_argument("--max-ticks", type=int, default=4500)
+    parser.add_argument("--out", type=Path, help="also write the episodes here, as JSON")
+    args = parser.parse_args()
+
+    algorithm = load_trained(args.checkpoint, "cpu")
+    trained = load_checkpoint(args.checkpoint)["config"]["episodes"]
+    env = tether.envs.parallel_env(
+        scenario=trained.get("scenario", "open"), robots=trained.get("robots", 4),
+        obstacles=trained.get("obstacles", 0),
+        gate_opening_m=trained.get("gate_opening_m", GATE_OPEN_M),
+        continuous=algorithm.space.action_shape != (), max_ticks=args.max_ticks)
+    episodes = []
+    for index in range(args.episodes):
+        episodes.append(run_episode(algorithm, env, episode_seed(args.stream, args.run_seed, index)))
+        print(json.dumps(episodes[-1]), flush=True)
+    endings = [e["ending"] for e in episodes]
+    print("result: " + " ".join(f"{kind}={endings.count(kind)}"
+                                for kind in ("success", "wall", "slow", "failed"))
+          + f" episodes={len(episodes)}")
+    if args.out:
+        args.out.write_text(json.dumps({"checkpoint": str(args.checkpoint), "stream": args.stream,
+                                        "episodes": episodes}, indent=1))
+
+
+if __name__ == "__main__":
+    main()
