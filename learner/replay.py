@@ -66,7 +66,8 @@ class OffPolicySettings:
     learning_rate_decay_steps: int = 0
     """Learning steps over which every Adam step size falls linearly from its configured value
     to ``learning_rate_end_fraction`` of it, then stays there; 0 keeps it constant (the paper's).
-    Smaller late steps move a learned network less between checkpoints."""
+    Smaller late steps move a learned network less between checkpoints; on the fast DQN and
+    DDQN they left the values behind instead (docs/training.md, Tried next, and dropped)."""
     learning_rate_end_fraction: float = 1.0
     """Where the decay ends, as a fraction of each configured step size."""
 
