@@ -3,8 +3,9 @@
     python examples/failure_modes.py models/dqn-fast-open-4.pt --episodes 20
 
 The episodes are those `tether select` validates on (``--stream validation``, the run seed 0
-unless ``--run-seed``) or `tether eval` tests on (``--stream test``), with the robots and
-scenario the checkpoint was trained on, and the checkpoint acts greedily, as it does there.
+unless ``--run-seed``) or `tether eval` tests on (``--stream test``), in the world and episodes
+the checkpoint was trained on (as `tether select` reads them: a gate curriculum's final opening),
+and the checkpoint acts greedily, as it does there.
 Each episode is one of:
 - ``success``: the cylinder reached the goal;
 - ``wall``: a time-out with the cylinder's centre within ``WALL_MARGIN_M`` of the arena's border
@@ -24,15 +25,16 @@ import numpy as np
 
 import tether.envs
 from learner.checkpoint import load_checkpoint
+from learner.config import ExperimentConfig
 from learner.seeds import episode_seed
 from learner.trainer import load_trained
-from protocol.world import GATE_OPEN_M
-from sim_server.physics import ARENA_HALF_LENGTH_M, ARENA_HALF_WIDTH_M
+from protocol.schema import from_dict
+from sim_server.physics import ARENA_HALF_LENGTH_M, ARENA_HALF_WIDTH_M, TICK_S
+from tether.evaluate import trained_episodes
 
 WALL_MARGIN_M = 0.8
 """The cylinder (radius 0.5 m) with robots on its wall side is pressed against it within this."""
 WALL_TICKS = 500
-TICK_S = 0.1
 
 
 def classify(path: np.ndarray, success: bool, timed_out: bool) -> str:
@@ -49,7 +51,8 @@ def classify(path: np.ndarray, success: bool, timed_out: bool) -> str:
 def run_episode(algorithm, env, seed: int) -> dict:
     """One greedy episode: its ending, ticks, mean cylinder speed and distance left."""
     obs, _ = env.reset(seed=seed)
-    goal, path = env.state()[0:2], [env.state()[2:4]]
+    start = env.state()
+    goal, path = start[0:2], [start[2:4]]
     success = timed_out = False
     while env.agents:
         agents = list(env.agents)
@@ -81,23 +84,25 @@ def main() -> None:
     args = parser.parse_args()
 
     algorithm = load_trained(args.checkpoint, "cpu")
-    trained = load_checkpoint(args.checkpoint)["config"]["episodes"]
+    trained = from_dict(ExperimentConfig, load_checkpoint(args.checkpoint)["config"])
+    episodes = trained_episodes(trained)  # what `tether select` validates on
+    continuous = algorithm.space.action_shape != ()
     env = tether.envs.parallel_env(
-        scenario=trained.get("scenario", "open"), robots=trained.get("robots", 4),
-        obstacles=trained.get("obstacles", 0),
-        gate_opening_m=trained.get("gate_opening_m", GATE_OPEN_M),
-        continuous=algorithm.space.action_shape != (), max_ticks=args.max_ticks)
-    episodes = []
+        scenario=episodes["scenario"], robots=episodes["robots"], obstacles=episodes["obstacles"],
+        gate_opening_m=episodes["gate_opening_m"], failures=episodes["failure_max_fraction"],
+        continuous=continuous, max_ticks=args.max_ticks, world=trained.world,
+        action_scale=algorithm.config.action_scale if continuous else "paper")
+    played = []
     for index in range(args.episodes):
-        episodes.append(run_episode(algorithm, env, episode_seed(args.stream, args.run_seed, index)))
-        print(json.dumps(episodes[-1]), flush=True)
-    endings = [e["ending"] for e in episodes]
+        played.append(run_episode(algorithm, env, episode_seed(args.stream, args.run_seed, index)))
+        print(json.dumps(played[-1]), flush=True)
+    endings = [e["ending"] for e in played]
     print("result: " + " ".join(f"{kind}={endings.count(kind)}"
                                 for kind in ("success", "wall", "slow", "failed"))
-          + f" episodes={len(episodes)}")
+          + f" episodes={len(played)}")
     if args.out:
         args.out.write_text(json.dumps({"checkpoint": str(args.checkpoint), "stream": args.stream,
-                                        "episodes": episodes}, indent=1))
+                                        "episodes": played}, indent=1))
 
 
 if __name__ == "__main__":
