@@ -36,9 +36,10 @@ def test_sb3_adapter_refuses_failures():
     assert done.returncode != 0 and "failures=0" in done.stderr
 
 
-def test_failure_modes_prints_each_greedy_episode_and_a_count(tmp_path):
+@pytest.mark.parametrize("model", ["dqn-fast-open-4.pt", "td3-fast-open-4.pt"])  # 9 actions, a Box
+def test_failure_modes_prints_each_greedy_episode_and_a_count(tmp_path, model):
     out = tmp_path / "endings.json"
-    done = subprocess.run([sys.executable, "examples/failure_modes.py", "models/dqn-fast-open-4.pt",
+    done = subprocess.run([sys.executable, "examples/failure_modes.py", f"models/{model}",
                            "--episodes", "1", "--max-ticks", "50", "--out", str(out)],
                           cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
