@@ -12,7 +12,9 @@ Each episode is one of:
   for more than ``WALL_TICKS`` ticks: driven into a wall and held there;
 - ``slow``: any other time-out: the aggregate crawled, wandered or stalled in the open;
 - ``failed``: every robot failed before the end (the ``failures`` scenario).
-with its ticks, the cylinder's mean speed and the distance it had left to the goal.
+with its ticks, the cylinder's mean speed, the distance it had left to the goal, the robots' mean
+reward a tick and their discounted return from the start at the checkpoint's own γ: what the
+learner's values could tell this episode from a faster one.
 """
 
 from __future__ import annotations
@@ -48,16 +50,18 @@ def classify(path: np.ndarray, success: bool, timed_out: bool) -> str:
     return "wall" if near_wall.sum() > WALL_TICKS else "slow"
 
 
-def run_episode(algorithm, env, seed: int) -> dict:
-    """One greedy episode: its ending, ticks, mean cylinder speed and distance left."""
+def run_episode(algorithm, env, seed: int, gamma: float) -> dict:
+    """One greedy episode: its ending, ticks, mean cylinder speed, distance left, and the live
+    robots' mean reward a tick and discounted return (at ``gamma``) from the start."""
     obs, _ = env.reset(seed=seed)
     start = env.state()
-    goal, path = start[0:2], [start[2:4]]
+    goal, path, rewards = start[0:2], [start[2:4]], []
     success = timed_out = False
     while env.agents:
         agents = list(env.agents)
         actions = algorithm.act(np.stack([obs[a] for a in agents]), explore=False)
-        obs, _, _, truncations, infos = env.step(dict(zip(agents, actions, strict=True)))
+        obs, tick_rewards, _, truncations, infos = env.step(dict(zip(agents, actions, strict=True)))
+        rewards.append(np.mean(list(tick_rewards.values())))
         path.append(env.state()[2:4])
         success = success or any(info["success"] for info in infos.values())
         timed_out = timed_out or any(truncations.values())
@@ -70,6 +74,8 @@ def run_episode(algorithm, env, seed: int) -> dict:
         "ticks": ticks,
         "mean_speed_cm_s": round(travelled_m / (ticks * TICK_S) * 100.0, 2),
         "goal_distance_m": round(float(np.hypot(*(path[-1] - goal))), 2),
+        "mean_reward": round(float(np.mean(rewards)), 3),
+        "discounted_return": round(float(np.dot(gamma ** np.arange(ticks), rewards)), 1),
     }
 
 
@@ -94,7 +100,8 @@ def main() -> None:
         action_scale=algorithm.config.action_scale if continuous else "paper")
     played = []
     for index in range(args.episodes):
-        played.append(run_episode(algorithm, env, episode_seed(args.stream, args.run_seed, index)))
+        played.append(run_episode(algorithm, env, episode_seed(args.stream, args.run_seed, index),
+                                  algorithm.config.gamma))
         print(json.dumps(played[-1]), flush=True)
     endings = [e["ending"] for e in played]
     print("result: " + " ".join(f"{kind}={endings.count(kind)}"
