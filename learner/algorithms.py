@@ -55,6 +55,10 @@ class Algorithm(Protocol):
         """Current exploration level (ε or the noise σ), for progress display."""
         ...
 
+    def checkpoint_saved(self) -> None:
+        """A model checkpoint of the current state was just written (for ``greedy_ensemble``)."""
+        ...
+
     def state_dict(self) -> dict[str, Any]:
         """Networks, optimisers, counters and rng states (tensors and plain data)."""
         ...

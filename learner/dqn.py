@@ -19,6 +19,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from learner.ensemble import CheckpointEnsemble
 from learner.networks import QNetwork, adam, hard_update
 from learner.observation import TorchObservationScaler, scale_observations
 from learner.replay import Batch, OffPolicySettings
@@ -73,6 +74,7 @@ class DQN:
             torch.manual_seed(int(init_seed))
             self.q = QNetwork(OBS_SIZE, config.hidden_sizes, self.space.n).to(device)
         self.q_target = copy.deepcopy(self.q)
+        self.greedy_q = CheckpointEnsemble(self.q, config.greedy_ensemble)
         self.optimizer = adam(self.q.parameters(), config.learning_rate)
         self.scale = TorchObservationScaler(device)
         self.rng = np.random.default_rng(act_seed)
@@ -84,10 +86,12 @@ class DQN:
         return max(c.epsilon_end, c.epsilon_start - c.epsilon_decay_per_step * self.learn_steps)
 
     def act(self, obs_raw: np.ndarray, explore: bool) -> np.ndarray:
-        """(B, 31) raw observations -> (B,) int64 actions; each robot explores on its own."""
+        """(B, 31) raw observations -> (B,) int64 actions; each robot explores on its own, and
+        greedy actions come from the checkpoint ensemble (``greedy_ensemble``)."""
         obs = torch.from_numpy(scale_observations(obs_raw)).to(self.device)
-        with torch.no_grad():  # forward, not __call__: no hooks here, ~8 µs of a ~60 µs forward
-            actions = self.q.forward(obs).argmax(dim=1).cpu().numpy()
+        with torch.no_grad():  # forward, not __call__: no hooks here
+            q = self.q.forward(obs) if explore else self.greedy_q.forward(obs)
+            actions = q.argmax(dim=1).cpu().numpy()
         if explore:
             random_actions = self.rng.integers(0, self.space.n, size=len(actions))
             explores = self.rng.random(len(actions)) < self.exploration()
@@ -154,6 +158,10 @@ class DQN:
                 grad = grad.mm(layers[i]["weight"]).mul_(inputs[i] > 0)
         return q
 
+    def checkpoint_saved(self) -> None:
+        """Remember the network of the model checkpoint just written, for greedy actions."""
+        self.greedy_q.remember()
+
     def state_dict(self) -> dict[str, Any]:
         """Networks, optimiser, learning steps and the acting rng: an exact resume point."""
         return {
@@ -162,7 +170,7 @@ class DQN:
             "optimizer": self.optimizer.state_dict(),
             "learn_steps": self.learn_steps,
             "rng": self.rng.bit_generator.state,
-        }
+        } | self.greedy_q.state_entry()
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.q.load_state_dict(state["q"])
@@ -170,3 +178,4 @@ class DQN:
         self.optimizer.load_state_dict(state["optimizer"])
         self.learn_steps = int(state["learn_steps"])
         self.rng.bit_generator.state = state["rng"]
+        self.greedy_q.load_state_entry(state)

@@ -70,6 +70,11 @@ class OffPolicySettings:
     DDQN they left the values behind instead (docs/training.md, Tried next, and dropped)."""
     learning_rate_end_fraction: float = 1.0
     """Where the decay ends, as a fraction of each configured step size."""
+    greedy_ensemble: int = 1
+    """Greedy actions average the outputs (Q values, or the actor's actions) of the live network
+    and of its copies at the last ``greedy_ensemble - 1`` model checkpoints (learner.ensemble);
+    1 acts on the live network alone (the paper's). Exploring actions, and so training, do not
+    change."""
 
     def __post_init__(self) -> None:
         if not self.reward_scale > 0.0:
@@ -80,6 +85,9 @@ class OffPolicySettings:
         if not 0.0 < self.learning_rate_end_fraction <= 1.0:
             raise ValueError("learning_rate_end_fraction must be in (0, 1], "
                              f"got {self.learning_rate_end_fraction}")
+        if self.greedy_ensemble < 1:
+            raise ValueError("greedy_ensemble must be at least 1 (the live network), "
+                             f"got {self.greedy_ensemble}")
         if self.learning_starts < self.batch_size:
             raise ValueError(f"learning_starts ({self.learning_starts}) must be at least "
                              f"batch_size ({self.batch_size})")

@@ -23,6 +23,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from learner.ensemble import CheckpointEnsemble
 from learner.networks import Actor, Critic, adam, polyak_update, set_requires_grad
 from learner.observation import TorchObservationScaler, scale_observations
 from learner.replay import Batch, OffPolicySettings
@@ -108,7 +109,8 @@ class TD3:
         self.actor_target = copy.deepcopy(self.actor)
         self.critics_target = copy.deepcopy(self.critics)
         self.actor_average = copy.deepcopy(self.actor) if config.actor_average_tau > 0 else None
-        self.greedy_actor = self.actor if self.actor_average is None else self.actor_average
+        self.greedy_actor = CheckpointEnsemble(
+            self.actor if self.actor_average is None else self.actor_average, config.greedy_ensemble)
         self.critic_parameters = list(self.critics.parameters())
         self.polyak_pairs = [(list(target.parameters()), list(online.parameters())) for target, online
                              in ((self.actor_target, self.actor), (self.critics_target, self.critics))]
@@ -194,6 +196,10 @@ class TD3:
             info["actor_loss"] = actor_loss.item()
         return info
 
+    def checkpoint_saved(self) -> None:
+        """Remember the greedy actor of the model checkpoint just written (``greedy_ensemble``)."""
+        self.greedy_actor.remember()
+
     def state_dict(self) -> dict[str, Any]:
         """Networks, optimisers, learning steps and both noise generators: an exact resume."""
         averaged = {} if self.actor_average is None else {"actor_average": self.actor_average.state_dict()}
@@ -207,7 +213,7 @@ class TD3:
             "learn_steps": self.learn_steps,
             "rng": self.rng.bit_generator.state,
             "noise_generator": self.noise_generator.get_state(),
-        } | averaged
+        } | averaged | self.greedy_actor.state_entry()
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.actor.load_state_dict(state["actor"])
@@ -221,3 +227,4 @@ class TD3:
         self.learn_steps = int(state["learn_steps"])
         self.rng.bit_generator.state = state["rng"]
         self.noise_generator.set_state(state["noise_generator"])
+        self.greedy_actor.load_state_entry(state)

@@ -122,7 +122,8 @@ class TrainingController:
         self._pending.pop(sim, None)  # a half-written transition is never stored
 
     def save(self, path: Path) -> None:
-        """The model checkpoint `tether select` and `tether eval --checkpoint` read."""
+        """The model checkpoint `tether select` and `tether eval --checkpoint` read; the
+        algorithm then remembers it for its greedy ensemble."""
         path.parent.mkdir(parents=True, exist_ok=True)
         save_checkpoint(path, {
             "algorithm_name": self.name,
@@ -132,6 +133,7 @@ class TrainingController:
             "env_ticks": self.env_ticks,
             "provenance": provenance(self.config_data),
         })
+        self.algorithm.checkpoint_saved()
 
     def state_dict(self) -> dict[str, Any]:
         """All the trainer holds but the replay memory (journalled apart): an exact resume,
