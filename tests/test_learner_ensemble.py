@@ -8,8 +8,11 @@ import copy
 import numpy as np
 import pytest
 import torch
+import yaml
 
+from examples.ensemble_checkpoints import write_ensembled
 from learner.algorithms import make_algorithm
+from learner.checkpoint import load_checkpoint
 from learner.observation import scale_observations
 from learner.replay import ReplayBuffer
 from learner.trainer import TrainingController, load_trained
@@ -115,3 +118,30 @@ def test_a_model_checkpoint_acts_on_itself_and_the_checkpoints_before_it(tmp_pat
 def test_an_ensemble_of_none_is_refused_by_name():
     with pytest.raises(SchemaError, match="greedy_ensemble"):
         make_algorithm("dqn", {"greedy_ensemble": 0})
+
+
+def test_a_finished_run_given_the_ensemble_afterwards_is_the_run_that_had_it(tmp_path):
+    """examples/ensemble_checkpoints.py writes what a run with the key would have written."""
+    runs = {}
+    for size in (1, 3):  # the same weights, saved by trainers without and with the key
+        settings = {**SMALL["dqn"], "batch_size": 4, "learning_starts": 4, "greedy_ensemble": size}
+        algo = make_algorithm("dqn", settings, seed=0, device="cpu")
+        trainer = TrainingController(algo, ReplayBuffer(16, (), np.int64), name="dqn", seed=0,
+                                     updates_per_env_tick=1.0,
+                                     config_data={"algorithm": settings, "seed": 0})
+        run = tmp_path / f"size-{size}"
+        for episode in (10, 20, 30, 40):
+            perturb(algo.q, episode)
+            trainer.save(run / "checkpoints" / f"episode-{episode:05d}.pt")
+        (run / "config.yaml").write_text(yaml.safe_dump({"policy": "dqn", "algorithm": settings}))
+        runs[size] = run
+    written = write_ensembled(runs[1], tmp_path / "given", 3)
+    assert [p.name for p in written] == [f"episode-{e:05d}.pt" for e in (10, 20, 30, 40)]
+    for path in written:
+        given = load_checkpoint(path)["algorithm"]
+        trained = load_checkpoint(runs[3] / "checkpoints" / path.name)["algorithm"]
+        assert len(given["greedy_ensemble"]) == len(trained["greedy_ensemble"])
+        for a, b in zip(given["greedy_ensemble"], trained["greedy_ensemble"], strict=True):
+            assert all(torch.equal(a[name], b[name]) for name in a)
+    config = yaml.safe_load((tmp_path / "given" / "config.yaml").read_text())
+    assert config["algorithm"]["greedy_ensemble"] == 3
