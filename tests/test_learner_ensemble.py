@@ -120,20 +120,22 @@ def test_an_ensemble_of_none_is_refused_by_name():
         make_algorithm("dqn", {"greedy_ensemble": 0})
 
 
-def test_a_finished_run_given_the_ensemble_afterwards_is_the_run_that_had_it(tmp_path):
+@pytest.mark.parametrize("name", ["dqn", "td3"])
+def test_a_finished_run_given_the_ensemble_afterwards_is_the_run_that_had_it(tmp_path, name):
     """examples/ensemble_checkpoints.py writes what a run with the key would have written."""
     runs = {}
     for size in (1, 3):  # the same weights, saved by trainers without and with the key
-        settings = {**SMALL["dqn"], "batch_size": 4, "learning_starts": 4, "greedy_ensemble": size}
-        algo = make_algorithm("dqn", settings, seed=0, device="cpu")
-        trainer = TrainingController(algo, ReplayBuffer(16, (), np.int64), name="dqn", seed=0,
+        settings = {**SMALL[name], "batch_size": 4, "learning_starts": 4, "greedy_ensemble": size}
+        algo = make_algorithm(name, settings, seed=0, device="cpu")
+        replay = ReplayBuffer(16, algo.space.action_shape, algo.space.action_dtype)
+        trainer = TrainingController(algo, replay, name=name, seed=0,
                                      updates_per_env_tick=1.0,
                                      config_data={"algorithm": settings, "seed": 0})
         run = tmp_path / f"size-{size}"
         for episode in (10, 20, 30, 40):
-            perturb(algo.q, episode)
+            perturb(greedy_source(algo), episode)
             trainer.save(run / "checkpoints" / f"episode-{episode:05d}.pt")
-        (run / "config.yaml").write_text(yaml.safe_dump({"policy": "dqn", "algorithm": settings}))
+        (run / "config.yaml").write_text(yaml.safe_dump({"policy": name, "algorithm": settings}))
         runs[size] = run
     written = write_ensembled(runs[1], tmp_path / "given", 3)
     assert [p.name for p in written] == [f"episode-{e:05d}.pt" for e in (10, 20, 30, 40)]
