@@ -25,9 +25,12 @@ class CheckpointEnsemble:
         self.members: deque[torch.nn.Module] = deque(maxlen=size - 1)
 
     def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
-        """The mean output of the live network and the remembered copies."""
-        outputs = [self.network.forward(*inputs)] + [m.forward(*inputs) for m in self.members]
-        return outputs[0] if len(outputs) == 1 else torch.stack(outputs).mean(dim=0)
+        """The mean output of the live network and the remembered copies (the live network's
+        own, untouched, when there are none: every greedy action of a run without the key)."""
+        live = self.network.forward(*inputs)
+        if not self.members:
+            return live
+        return torch.stack([live, *(member.forward(*inputs) for member in self.members)]).mean(dim=0)
 
     def remember(self) -> None:
         """Keep a copy of the live network as it is now, dropping the oldest beyond ``size - 1``."""
