@@ -17,34 +17,36 @@ from pathlib import Path
 
 import yaml
 
+from learner.algorithms import make_algorithm
 from learner.checkpoint import load_checkpoint, save_checkpoint
 from learner.run_dir import CHECKPOINT_DIR, CONFIG_FILE, MODEL_CHECKPOINT_GLOB
 
-GREEDY_NETWORKS = ("q", "actor_average", "actor")
-"""Where an algorithm's state keeps the network its greedy actions come from, in the order
-DQN, then TD3 with an averaged actor, then TD3 without."""
-
-
-def greedy_network(algorithm_state: dict) -> dict:
-    return next(algorithm_state[key] for key in GREEDY_NETWORKS if key in algorithm_state)
-
 
 def write_ensembled(run: Path, out: Path, size: int) -> list[Path]:
-    """OUT's config and checkpoints; returns the checkpoints written, in episode order."""
+    """OUT's config and checkpoints; returns the checkpoints written, in episode order.
+
+    Each checkpoint goes through an algorithm built with the key, as a training run's does:
+    load its state with the copies remembered so far, write that, then remember it (as
+    TrainingController.save does), so the ensemble's own code says what a member is."""
     config = yaml.safe_load((run / CONFIG_FILE).read_text(encoding="utf-8"))
     config.setdefault("algorithm", {})["greedy_ensemble"] = size
     (out / CHECKPOINT_DIR).mkdir(parents=True, exist_ok=True)
     (out / CONFIG_FILE).write_text(yaml.safe_dump(config, sort_keys=False), encoding="utf-8")
     episodes = sorted((int(re.fullmatch(r"episode-(\d+)\.pt", p.name)[1]), p)
                       for p in (run / CHECKPOINT_DIR).glob(MODEL_CHECKPOINT_GLOB))
-    written, earlier = [], []
+    written, algorithm = [], None
     for _, path in episodes:
         payload = load_checkpoint(path)
         payload["config"].setdefault("algorithm", {})["greedy_ensemble"] = size
-        payload["algorithm"]["greedy_ensemble"] = earlier[-(size - 1):] if size > 1 else []
-        earlier.append(greedy_network(payload["algorithm"]))
+        if algorithm is None:
+            algorithm = make_algorithm(payload["algorithm_name"], payload["config"]["algorithm"],
+                                       payload["config"]["seed"], "cpu")
+        remembered = algorithm.state_dict().get("greedy_ensemble", [])
+        payload["algorithm"] |= {"greedy_ensemble": remembered}
+        algorithm.load_state_dict(payload["algorithm"])
         written.append(out / CHECKPOINT_DIR / path.name)
         save_checkpoint(written[-1], payload)
+        algorithm.checkpoint_saved()
     return written
 
 
