@@ -48,9 +48,9 @@ def make_controller(config: ExperimentConfig) -> Controller:
     from learner.replay import ReplayBuffer
     from learner.trainer import TrainingController, load_trained
 
+    torch.set_num_threads(config.training.torch_threads)
     if config.checkpoint is not None:
         return PolicyController(GreedyPolicy(load_trained(config.checkpoint, config.training.device)))
-    torch.set_num_threads(config.training.torch_threads)
     algorithm = make_algorithm(config.policy, config.algorithm, config.seed, config.training.device)
     space = algorithm.space
     replay = ReplayBuffer(algorithm.config.replay_capacity, space.action_shape, space.action_dtype)
