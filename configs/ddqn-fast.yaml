@@ -1,6 +1,7 @@
 # DDQN with the fast DQN setting (configs/dqn-fast.yaml): throughput mode, a short horizon
-# (gamma 0.99) and a 3x learning rate, trained until a checkpoint validates at 95 % (46 of 48);
-# key by key against the paper in docs/training.md (The fast DQN setting).
+# (gamma 0.99), a 3x learning rate and greedy actions from the mean Q values of a checkpoint and
+# the four before it, trained until a checkpoint validates at 95 % (46 of 48); key by key
+# against the paper in docs/training.md (The fast DQN setting).
 name: ddqn-fast
 seed: 0
 policy: ddqn
@@ -9,6 +10,7 @@ algorithm:
   gamma: 0.99
   learning_rate: 3.0e-4
   epsilon_decay_per_step: 4.0e-6
+  greedy_ensemble: 5
 episodes:
   count: 1000
   robots: 4
