@@ -49,7 +49,7 @@ from learner.provenance import provenance
 from learner.records import read_events, read_records
 from learner.run_dir import CHECKPOINT_DIR
 from tether.evaluate import evaluate, validate
-from tether.lifetime import end_with_parent
+from tether.lifetime import ending_with_this_process
 
 TARGET = 0.9
 WINDOW = 20
@@ -107,7 +107,7 @@ def supervise(argv: list[str], budget_s: float, run_dir: Path, log: Path,
     start = time.time()
     with log.open("a") as stderr:
         process = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=stderr, stderr=stderr,
-                                   start_new_session=True, preexec_fn=end_with_parent)
+                                   start_new_session=True, preexec_fn=ending_with_this_process())
     stopped_by = "budget"
     try:  # its own session, so a Ctrl-C here reaches it only through _stop
         while time.time() - start < budget_s:

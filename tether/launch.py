@@ -23,7 +23,7 @@ from learner.config import SimulatorPlan, load_config, resumed_config
 from learner.records import read_events
 from learner.run_dir import ENDPOINT_FILE
 from tether.affinity import PinningError, Placement, pin, this_machine
-from tether.lifetime import end_with_parent
+from tether.lifetime import ending_with_this_process
 
 ENDPOINT_WAIT_S = 60.0
 SIM_EXIT_WAIT_S = 15.0
@@ -96,7 +96,7 @@ def _start(argv: list[str], cpus: frozenset[int] | None) -> subprocess.Popen:
     """Children report on the launcher's stderr, so its stdout stays for results (eval's JSON);
     they end with the launcher even when it is killed outright (tether.lifetime)."""
     child = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=sys.stderr,
-                             preexec_fn=end_with_parent)
+                             preexec_fn=ending_with_this_process())
     if cpus:
         pin(child.pid, cpus)
     return child

@@ -4,15 +4,21 @@ A study's work runs three levels deep (a Ray worker starts a work unit, which st
 and its simulators). When a level is killed outright (SIGKILL, or Ray tearing down its workers)
 it runs no clean-up, so each child asks Linux to send it SIGTERM when its parent dies
 (``PR_SET_PDEATHSIG``); on SIGTERM every level unwinds as on Ctrl-C and stops its own children.
-Elsewhere this is a no-op: children then rely on the clean-up paths alone.
+A parent that dies between the fork and that request sends nothing, and a SIGTERM pending while
+it starts a child makes this likely (the parent exits as soon as the fork returns, while the child
+still runs its ``preexec_fn``), so the child then checks that its parent is still the process that
+forked it, and ends at once otherwise. Elsewhere this is a no-op: children then rely on the
+clean-up paths alone.
 """
 
 from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import os
 import signal
 import sys
+from collections.abc import Callable
 
 PR_SET_PDEATHSIG = 1
 
@@ -30,7 +36,15 @@ def _resolve_prctl():
 _PRCTL = _resolve_prctl()
 
 
-def end_with_parent() -> None:
-    """``preexec_fn`` for subprocess.Popen: SIGTERM this child when its parent dies."""
-    if _PRCTL is not None:
-        _PRCTL(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+def ending_with_this_process() -> Callable[[], None]:
+    """A ``preexec_fn`` for subprocess.Popen: the child gets SIGTERM when this process dies, and
+    ends at once if it already has."""
+    parent = os.getpid()
+
+    def end_with_parent() -> None:
+        if _PRCTL is not None:
+            _PRCTL(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+            if os.getppid() != parent:
+                os._exit(128 + signal.SIGTERM)
+
+    return end_with_parent

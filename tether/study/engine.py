@@ -21,7 +21,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from tether.lifetime import end_with_parent
+from tether.lifetime import ending_with_this_process
 from tether.study.estimate import cell_config, estimate_s, measured_scale
 from tether.study.results import (
     EVENTS_FILE,
@@ -114,7 +114,7 @@ def run_unit(out: str, unit_args: list[str], log: str) -> dict[str, Any]:
     with open(log, "a", encoding="utf-8") as sink:
         child = subprocess.Popen([sys.executable, "-m", "tether.study.units", out, *unit_args],
                                  stdin=subprocess.DEVNULL, stdout=sink, stderr=subprocess.STDOUT,
-                                 start_new_session=True, preexec_fn=end_with_parent)
+                                 start_new_session=True, preexec_fn=ending_with_this_process())
         try:
             status = child.wait()
         except BaseException:  # cancelled (KeyboardInterrupt) or the worker is going away
