@@ -3,7 +3,8 @@ start-up, bench/startup_bench.py), a checkpoint's with the torch threads it was 
 
 import subprocess
 import sys
-from pathlib import Path
+
+from tests.conftest import ROOT
 
 PROBE = """
 import sys
@@ -39,6 +40,6 @@ def test_a_checkpoints_learner_keeps_to_its_torch_threads():
     """An evaluation's learner shares the cores with its simulators as a trainer does: more
     torch threads than it was given stall each greedy step while a simulator holds a core."""
     done = subprocess.run([sys.executable, "-c", THREADS_PROBE], capture_output=True, text=True,
-                          timeout=120, cwd=Path(__file__).parent.parent)
+                          timeout=120, cwd=ROOT)
     assert done.returncode == 0, done.stderr
     assert done.stdout.split() == ["1"]
