@@ -111,7 +111,7 @@ class DQN:
             next_value = next_q.amax(dim=1)  # max without the argmax: 13 -> 8 µs
         bootstraps = batch.bootstraps(self.config.terminal_on_timeout)
         return (self.config.reward_scale * batch.rewards
-                + self.config.gamma * bootstraps * next_value)
+                + self.config.bootstrap_discount * bootstraps * next_value)
 
     def update(self, batch: Batch) -> dict[str, float]:
         """One learning step on a replay batch; every target_update_interval-th copies the net."""

@@ -70,6 +70,9 @@ class OffPolicySettings:
     DDQN they left the values behind instead (docs/training.md, Tried next, and dropped)."""
     learning_rate_end_fraction: float = 1.0
     """Where the decay ends, as a fraction of each configured step size."""
+    n_step: int = 1
+    """Ticks of real reward in every learning target before it bootstraps, then with γⁿ
+    (learner.n_step); 1 is the one-tick target of the paper."""
     greedy_ensemble: int = 1
     """Greedy actions average the outputs (Q values, or the actor's actions) of the live network
     and of its copies at the last ``greedy_ensemble - 1`` model checkpoints (learner.ensemble);
@@ -85,12 +88,19 @@ class OffPolicySettings:
         if not 0.0 < self.learning_rate_end_fraction <= 1.0:
             raise ValueError("learning_rate_end_fraction must be in (0, 1], "
                              f"got {self.learning_rate_end_fraction}")
+        if self.n_step < 1:
+            raise ValueError(f"n_step must be at least 1 (one tick), got {self.n_step}")
         if self.greedy_ensemble < 1:
             raise ValueError("greedy_ensemble must be at least 1 (the live network), "
                              f"got {self.greedy_ensemble}")
         if self.learning_starts < self.batch_size:
             raise ValueError(f"learning_starts ({self.learning_starts}) must be at least "
                              f"batch_size ({self.batch_size})")
+
+    @property
+    def bootstrap_discount(self) -> float:
+        """What a target's bootstrap is discounted by: γ per tick over its ``n_step`` ticks."""
+        return self.gamma ** self.n_step
 
     def step_size_fraction(self, learn_steps: int) -> float:
         """The share of the configured step sizes the next learning step takes."""

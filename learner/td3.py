@@ -159,7 +159,7 @@ class TD3:
         next_q = torch.stack([critic(next_obs, next_actions) for critic in self.critics_target])
         bootstraps = batch.bootstraps(self.config.terminal_on_timeout)
         return (self.config.reward_scale * batch.rewards
-                + self.config.gamma * bootstraps * next_q.min(dim=0).values)
+                + self.config.bootstrap_discount * bootstraps * next_q.min(dim=0).values)
 
     def update(self, batch: Batch) -> dict[str, float]:
         """One critic step; every policy_delay-th also an actor step and a target move.

@@ -18,6 +18,7 @@ import numpy as np
 from learner.algorithms import Algorithm, Device, make_algorithm
 from learner.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from learner.controller import ActRequest, on_acting_rows, status_mask
+from learner.n_step import NStepReturns, Transitions
 from learner.provenance import provenance
 from learner.records import EpisodeRecord
 from learner.replay import ReplayBuffer
@@ -81,13 +82,16 @@ class TrainingController:
         self.episodes = 0
         self.env_ticks = 0
         self._pending: dict[str, Pending] = {}
+        settings = algorithm.config
+        self._n_step = (NStepReturns(settings.n_step, settings.gamma, settings.terminal_on_timeout)
+                        if settings.n_step > 1 else None)
         self._update_credit = 0.0
         self._losses = LossMeter()
 
     def actions(self, requests: list[ActRequest]) -> list[np.ndarray]:
         space = self.algorithm.space
         for request in requests:
-            self._store(self._pending.get(request.sim), request.step, request.starts)
+            self._store(request.sim, request.step, request.starts)
         explore = functools.partial(self.algorithm.act, explore=True)
         acted = on_acting_rows(requests, explore, space.action_shape, space.action_dtype)
         wheels = []
@@ -120,6 +124,8 @@ class TrainingController:
 
     def forget(self, sim: str) -> None:
         self._pending.pop(sim, None)  # a half-written transition is never stored
+        if self._n_step is not None:
+            self._n_step.forget(sim)
 
     def save(self, path: Path) -> None:
         """The model checkpoint `tether select` and `tether eval --checkpoint` read; the
@@ -154,27 +160,25 @@ class TrainingController:
         self._update_credit = float(state["update_credit"])
         self._losses.total, self._losses.count = float(state["losses"][0]), int(state["losses"][1])
 
-    def _store(self, pending: Pending | None, step: Step, starts: np.ndarray) -> None:
-        """Store the transitions that end in ``step``: envs that continued from ``pending``."""
+    def _store(self, sim: str, step: Step, starts: np.ndarray) -> None:
+        """Store the transitions that end in ``step``: envs that continued from the Step before
+        (n-step ones, when ``n_step`` > 1, as they are completed)."""
+        pending = self._pending.get(sim)
         if pending is None:
             return
         env_of_row = np.repeat(np.arange(len(step.status)), step.robots)
         now = CONTINUING[step.status][env_of_row].nonzero()[0]
-        if not len(now):
-            return
         # A continuing env has the same robots at both ends: its row i is its row i before.
         env_of_row = env_of_row[now]
         before = now - starts[env_of_row] + pending.starts[env_of_row]
         valid = pending.alive[before] & step.alive[now]
         now, before, env_of_row = now[valid], before[valid], env_of_row[valid]
-        self.replay.add_batch(
-            pending.obs[before],
-            pending.actions[before],
-            step.reward[now],
-            step.obs[now],
-            step.terminated[env_of_row],
-            step.truncated[env_of_row],
-        )
+        tick = Transitions(pending.obs[before], pending.actions[before], step.reward[now],
+                           step.obs[now], step.terminated[env_of_row],
+                           step.truncated[env_of_row])
+        if self._n_step is not None:
+            tick = self._n_step.add(sim, env_of_row, now - starts[env_of_row], tick)
+        self.replay.add_batch(*tick)
 
 
 def load_trained(path: str | Path, device: Device = "auto") -> Algorithm:

@@ -92,9 +92,13 @@ def kill_after_first_resume_point(run_dir, *args) -> int:
     return len(read_records(run_dir))
 
 
-@pytest.mark.parametrize("algorithm", ["ddqn", "td3"])
-def test_k_episodes_then_sigkill_then_resume_equals_2k_episodes_bit_for_bit(tmp_path, algorithm):
-    config = ["--config", f"configs/{algorithm}.yaml", *TINY]
+@pytest.mark.parametrize(("algorithm", "settings"), [
+    ("ddqn", []),
+    ("td3", ["--set", "algorithm.n_step=3"]),  # and the n-step returns' windows
+])
+def test_k_episodes_then_sigkill_then_resume_equals_2k_episodes_bit_for_bit(tmp_path, algorithm,
+                                                                             settings):
+    config = ["--config", f"configs/{algorithm}.yaml", *TINY, *settings]
     straight, resumed = tmp_path / "straight", tmp_path / "resumed"
     tether("run", "--run-dir", str(straight), *config)
     assert kill_after_first_resume_point(resumed, *config) < 4, "killed too late to test a resume"
