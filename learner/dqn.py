@@ -20,7 +20,7 @@ import torch
 import torch.nn.functional as F
 
 from learner.ensemble import CheckpointEnsemble
-from learner.networks import QNetwork, adam, hard_update
+from learner.networks import QNetwork, adam, hard_update, polyak_update
 from learner.observation import TorchObservationScaler, scale_observations
 from learner.replay import Batch, OffPolicySettings
 from learner.spaces import DiscreteWheelActions
@@ -41,6 +41,10 @@ class DQNConfig(OffPolicySettings):
     """Linear decrease of ε per learning step (reaches the floor after 990,000 steps)."""
     target_update_interval: int = 1000
     """Learning steps between hard copies of the online network into the target network."""
+    target_update_tau: float = 0.0
+    """0 keeps the hard copies (the paper's); τ > 0 moves the target network a step τ towards
+    the online network after every learning step instead (Polyak averaging, as TD3's targets;
+    Lillicrap et al. 2016), so the targets never jump."""
     double: bool = False
     """Double DQN: the online network picks the next action, the target network values it."""
     loss: Literal["huber", "mse"] = "huber"
@@ -60,6 +64,9 @@ class DQNConfig(OffPolicySettings):
             raise ValueError("need 0 <= epsilon_end <= epsilon_start <= 1")
         if self.target_update_interval < 1:
             raise ValueError("target_update_interval must be at least 1 learning step")
+        if not 0.0 <= self.target_update_tau <= 1.0:
+            raise ValueError("target_update_tau must be in [0, 1] (0: hard copies), "
+                             f"got {self.target_update_tau}")
 
 
 class DQN:
@@ -74,6 +81,7 @@ class DQN:
             torch.manual_seed(int(init_seed))
             self.q = QNetwork(OBS_SIZE, config.hidden_sizes, self.space.n).to(device)
         self.q_target = copy.deepcopy(self.q)
+        self.polyak_pair = (list(self.q_target.parameters()), list(self.q.parameters()))
         self.greedy_q = CheckpointEnsemble(self.q, config.greedy_ensemble)
         self.optimizer = adam(self.q.parameters(), config.learning_rate)
         self.scale = TorchObservationScaler(device)
@@ -114,7 +122,8 @@ class DQN:
                 + self.config.bootstrap_discount * bootstraps * next_value)
 
     def update(self, batch: Batch) -> dict[str, float]:
-        """One learning step on a replay batch; every target_update_interval-th copies the net."""
+        """One learning step on a replay batch; every target_update_interval-th copies the net
+        (or every one moves the target by τ)."""
         batch = batch.to(self.device)
         target = self.td_target(batch)
         loss_fn = F.smooth_l1_loss if self.config.loss == "huber" else F.mse_loss
@@ -129,7 +138,9 @@ class DQN:
         self.optimizer.set_step_size_fraction(self.config.step_size_fraction(self.learn_steps))
         self.optimizer.step()
         self.learn_steps += 1
-        if self.learn_steps % self.config.target_update_interval == 0:
+        if self.config.target_update_tau:
+            polyak_update(*self.polyak_pair, self.config.target_update_tau)
+        elif self.learn_steps % self.config.target_update_interval == 0:
             hard_update(self.q_target, self.q)
         return {"loss": loss.item(), "q_mean": q.mean().item(), "epsilon": self.exploration()}
 

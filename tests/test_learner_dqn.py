@@ -108,6 +108,22 @@ def test_target_net_is_copied_exactly_every_interval():
         assert same() == (step % 3 == 0), step
 
 
+def test_a_polyak_target_moves_by_tau_every_step_and_is_never_copied():
+    algo = make_algorithm("dqn", {"hidden_sizes": [8], "batch_size": 1, "learning_starts": 1,
+                                  "target_update_interval": 1, "target_update_tau": 0.25,
+                                  "learning_rate": 0.01}, seed=0, device="cpu")
+    batch = one_step_batch()
+    for _ in range(3):
+        before = [p.clone() for p in algo.q_target.parameters()]
+        algo.update(batch)
+        for target, old, online in zip(algo.q_target.parameters(), before, algo.q.parameters(),
+                                       strict=True):
+            torch.testing.assert_close(target, 0.75 * old + 0.25 * online)
+            assert not torch.equal(target, online)
+    with pytest.raises(ValueError, match="target_update_tau must be in"):
+        make_algorithm("dqn", {"target_update_tau": 1.5}, seed=0, device="cpu")
+
+
 def test_acting_greedy_is_deterministic_and_exploring_follows_epsilon():
     algo = make_algorithm("dqn", {}, seed=3, device="cpu")
     obs = np.random.default_rng(0).normal(size=(2000, 31)).astype(np.float32)
