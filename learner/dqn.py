@@ -41,6 +41,10 @@ class DQNConfig(OffPolicySettings):
     """Linear decrease of ε per learning step (reaches the floor after 990,000 steps)."""
     target_update_interval: int = 1000
     """Learning steps between hard copies of the online network into the target network."""
+    target_average: int = 1
+    """Averaged-DQN (Anschel et al. 2017): the targets value s' with the mean Q values of the
+    last ``target_average`` hard copies, not the newest alone; 1 is the paper's single target
+    network."""
     target_update_tau: float = 0.0
     """0 keeps the hard copies (the paper's); τ > 0 moves the target network a step τ towards
     the online network after every learning step instead (Polyak averaging, as TD3's targets;
@@ -64,6 +68,10 @@ class DQNConfig(OffPolicySettings):
             raise ValueError("need 0 <= epsilon_end <= epsilon_start <= 1")
         if self.target_update_interval < 1:
             raise ValueError("target_update_interval must be at least 1 learning step")
+        if self.target_average < 1:
+            raise ValueError(f"target_average must be at least 1, got {self.target_average}")
+        if self.target_average > 1 and self.target_update_tau:
+            raise ValueError("target_average averages hard copies: it needs target_update_tau 0")
         if not 0.0 <= self.target_update_tau <= 1.0:
             raise ValueError("target_update_tau must be in [0, 1] (0: hard copies), "
                              f"got {self.target_update_tau}")
@@ -81,6 +89,7 @@ class DQN:
             torch.manual_seed(int(init_seed))
             self.q = QNetwork(OBS_SIZE, config.hidden_sizes, self.space.n).to(device)
         self.q_target = copy.deepcopy(self.q)
+        self.older_targets: list[QNetwork] = []  # the hard copies before q_target, oldest first
         self.polyak_pair = (list(self.q_target.parameters()), list(self.q.parameters()))
         self.greedy_q = CheckpointEnsemble(self.q, config.greedy_ensemble)
         self.optimizer = adam(self.q.parameters(), config.learning_rate)
@@ -112,6 +121,8 @@ class DQN:
         online net when double)."""
         next_obs = self.scale(batch.next_obs)
         next_q = self.q_target(next_obs)
+        if self.older_targets:
+            next_q = torch.stack([next_q, *(older(next_obs) for older in self.older_targets)]).mean(0)
         if self.config.double:
             next_actions = self.q(next_obs).argmax(dim=1, keepdim=True)
             next_value = next_q.gather(1, next_actions).squeeze(1)
@@ -141,8 +152,20 @@ class DQN:
         if self.config.target_update_tau:
             polyak_update(*self.polyak_pair, self.config.target_update_tau)
         elif self.learn_steps % self.config.target_update_interval == 0:
-            hard_update(self.q_target, self.q)
+            self._copy_target()
         return {"loss": loss.item(), "q_mean": q.mean().item(), "epsilon": self.exploration()}
+
+    def _copy_target(self) -> None:
+        """Copy the online network into the target; with ``target_average`` K the copy before
+        joins the older targets, and the oldest of K − 1 makes room (its tensors reused)."""
+        if self.config.target_average > 1:
+            if len(self.older_targets) < self.config.target_average - 1:
+                self.older_targets.append(copy.deepcopy(self.q_target))
+            else:
+                oldest = self.older_targets.pop(0)
+                hard_update(oldest, self.q_target)
+                self.older_targets.append(oldest)
+        hard_update(self.q_target, self.q)
 
     @torch.no_grad()
     def _gradients_by_hand(self, batch: Batch, target: torch.Tensor) -> torch.Tensor:
@@ -181,7 +204,13 @@ class DQN:
             "optimizer": self.optimizer.state_dict(),
             "learn_steps": self.learn_steps,
             "rng": self.rng.bit_generator.state,
-        } | self.greedy_q.state_entry()
+        } | self.greedy_q.state_entry() | self._older_targets_entry()
+
+    def _older_targets_entry(self) -> dict[str, Any]:
+        """The older hard copies, as ``older_targets``; none without ``target_average``."""
+        if not self.older_targets:
+            return {}
+        return {"older_targets": [older.state_dict() for older in self.older_targets]}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.q.load_state_dict(state["q"])
@@ -190,3 +219,8 @@ class DQN:
         self.learn_steps = int(state["learn_steps"])
         self.rng.bit_generator.state = state["rng"]
         self.greedy_q.load_state_entry(state)
+        self.older_targets = []
+        for weights in state.get("older_targets", []):
+            older = copy.deepcopy(self.q_target)
+            older.load_state_dict(weights)
+            self.older_targets.append(older)

@@ -124,6 +124,41 @@ def test_a_polyak_target_moves_by_tau_every_step_and_is_never_copied():
         make_algorithm("dqn", {"target_update_tau": 1.5}, seed=0, device="cpu")
 
 
+@pytest.mark.parametrize("name", ["dqn", "ddqn"])
+def test_averaged_targets_value_next_states_with_the_mean_of_the_last_k_copies(name):
+    settings = {"hidden_sizes": [8], "batch_size": 1, "learning_starts": 1, "gamma": 0.5,
+                "target_update_interval": 2, "target_average": 3, "learning_rate": 0.05}
+    algo = make_algorithm(name, settings, seed=0, device="cpu")
+    batch = one_step_batch(rewards=(1.0,))
+    copies = [[p.clone() for p in algo.q.parameters()]]  # the target at the start
+    for step in range(1, 9):
+        algo.update(batch)
+        if step % 2 == 0:
+            copies.append([p.clone() for p in algo.q.parameters()])
+    assert len(algo.older_targets) == 2  # with q_target, the last 3 of the 5 copies
+
+    def values(weights, obs):
+        net = make_algorithm(name, settings, seed=0, device="cpu").q
+        with torch.no_grad():
+            for p, w in zip(net.parameters(), weights, strict=True):
+                p.copy_(w)
+        return net(obs)
+
+    obs = algo.scale(batch.next_obs)
+    mean_q = torch.stack([values(w, obs) for w in copies[-3:]]).mean(0)
+    if name == "ddqn":
+        expected = mean_q.gather(1, algo.q(obs).argmax(1, keepdim=True)).squeeze(1)
+    else:
+        expected = mean_q.amax(1)
+    torch.testing.assert_close(algo.td_target(batch), 1.0 + 0.5 * expected)
+
+    resumed = make_algorithm(name, settings, seed=0, device="cpu")
+    resumed.load_state_dict(algo.state_dict())
+    torch.testing.assert_close(resumed.td_target(batch), algo.td_target(batch), rtol=0, atol=0)
+    with pytest.raises(ValueError, match="target_average averages hard copies"):
+        make_algorithm(name, settings | {"target_update_tau": 0.01}, seed=0, device="cpu")
+
+
 def test_acting_greedy_is_deterministic_and_exploring_follows_epsilon():
     algo = make_algorithm("dqn", {}, seed=3, device="cpu")
     obs = np.random.default_rng(0).normal(size=(2000, 31)).astype(np.float32)
