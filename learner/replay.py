@@ -63,6 +63,10 @@ class OffPolicySettings:
     """Every reward is multiplied by this before it is learned from. A positive scale leaves the
     best policy as it is but puts the values in reach of Adam's steps: at the paper's reward
     (about -2 a tick) they are thousands for any long horizon."""
+    progress_reward_per_m: float = 0.0
+    """Added to every learned reward for each metre the cylinder came nearer the goal over the
+    tick (learner.progress_reward): the paper's reward values the direction of a move, not its speed;
+    0 learns from the paper's reward alone."""
     learning_rate_decay_steps: int = 0
     """Learning steps over which every Adam step size falls linearly from its configured value
     to ``learning_rate_end_fraction`` of it, then stays there; 0 keeps it constant (the paper's).
@@ -82,6 +86,9 @@ class OffPolicySettings:
     def __post_init__(self) -> None:
         if not self.reward_scale > 0.0:
             raise ValueError(f"reward_scale must be positive, got {self.reward_scale}")
+        if self.progress_reward_per_m < 0.0:
+            raise ValueError("progress_reward_per_m must be 0 (off) or more, "
+                             f"got {self.progress_reward_per_m}")
         if self.learning_rate_decay_steps < 0:
             raise ValueError("learning_rate_decay_steps must be 0 (constant) or more, "
                              f"got {self.learning_rate_decay_steps}")
