@@ -3,9 +3,9 @@
 With γ 0.99 a one-tick target sees an episode's end only through a long chain of bootstraps,
 each one a network's guess; an n-step target (Sutton 1988; Rainbow, Hessel et al. 2018, uses
 n = 3) takes n real rewards before it bootstraps, from the observation n ticks on, with γⁿ
-(``OffPolicySettings.bootstrap_discount``). The returns are made as the transitions arrive, per robot:
-a window of its last n − 1 transitions, emptied when its chain breaks (the robot failed, or the
-episode ended). At a terminal state the window's shorter returns are stored too, since none of
+(``OffPolicySettings.bootstrap_discount``). The returns are made as the transitions arrive,
+per robot: a window of its last n − 1 transitions, emptied when its chain breaks (the robot
+failed, or the episode ended). At a terminal state the window's shorter returns are stored too, since none of
 them bootstraps; at a time-out they are dropped (their bootstrap would need a discount of
 their own), unless a time-out is terminal (``terminal_on_timeout``).
 """
