@@ -3,6 +3,7 @@ bench says whether they ended alike."""
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 from bench import validation_bench
@@ -21,7 +22,11 @@ def test_the_bench_times_both_trees_and_compares_their_outcomes(capsys):
 def test_the_busy_processes_spin_for_the_block_and_are_gone_after_it():
     before = set(_spinning())
     with validation_bench.busy_processes(2):
-        during = set(_spinning()) - before
+        # A child shows its own command line only once it has exec'd: wait for both.
+        deadline = time.monotonic() + 30
+        while len(during := set(_spinning()) - before) < 2:
+            assert time.monotonic() < deadline, f"only {len(during)} of 2 spinning"
+            time.sleep(0.01)
         assert len(during) == 2
     assert not during & set(_spinning())
 
