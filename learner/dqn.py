@@ -89,7 +89,9 @@ class DQN:
             torch.manual_seed(int(init_seed))
             self.q = QNetwork(OBS_SIZE, config.hidden_sizes, self.space.n).to(device)
         self.q_target = copy.deepcopy(self.q)
-        self.older_targets: list[QNetwork] = []  # the hard copies before q_target, oldest first
+        # Averaged-DQN: the target network and its hard copies before (target_average)
+        self.averaged_target = CheckpointEnsemble(self.q_target, config.target_average,
+                                                  key="older_targets")
         self.polyak_pair = (list(self.q_target.parameters()), list(self.q.parameters()))
         self.greedy_q = CheckpointEnsemble(self.q, config.greedy_ensemble)
         self.optimizer = adam(self.q.parameters(), config.learning_rate)
@@ -120,9 +122,7 @@ class DQN:
         """y = r + γ·V(s') where the step bootstraps, V from the target net (argmax from the
         online net when double)."""
         next_obs = self.scale(batch.next_obs)
-        next_q = self.q_target(next_obs)
-        if self.older_targets:
-            next_q = torch.stack([next_q, *(older(next_obs) for older in self.older_targets)]).mean(0)
+        next_q = self.averaged_target.forward(next_obs)
         if self.config.double:
             next_actions = self.q(next_obs).argmax(dim=1, keepdim=True)
             next_value = next_q.gather(1, next_actions).squeeze(1)
@@ -152,20 +152,9 @@ class DQN:
         if self.config.target_update_tau:
             polyak_update(*self.polyak_pair, self.config.target_update_tau)
         elif self.learn_steps % self.config.target_update_interval == 0:
-            self._copy_target()
+            self.averaged_target.remember()  # the copy before joins the older targets
+            hard_update(self.q_target, self.q)
         return {"loss": loss.item(), "q_mean": q.mean().item(), "epsilon": self.exploration()}
-
-    def _copy_target(self) -> None:
-        """Copy the online network into the target; with ``target_average`` K the copy before
-        joins the older targets, and the oldest of K − 1 makes room (its tensors reused)."""
-        if self.config.target_average > 1:
-            if len(self.older_targets) < self.config.target_average - 1:
-                self.older_targets.append(copy.deepcopy(self.q_target))
-            else:
-                oldest = self.older_targets.pop(0)
-                hard_update(oldest, self.q_target)
-                self.older_targets.append(oldest)
-        hard_update(self.q_target, self.q)
 
     @torch.no_grad()
     def _gradients_by_hand(self, batch: Batch, target: torch.Tensor) -> torch.Tensor:
@@ -204,13 +193,7 @@ class DQN:
             "optimizer": self.optimizer.state_dict(),
             "learn_steps": self.learn_steps,
             "rng": self.rng.bit_generator.state,
-        } | self.greedy_q.state_entry() | self._older_targets_entry()
-
-    def _older_targets_entry(self) -> dict[str, Any]:
-        """The older hard copies, as ``older_targets``; none without ``target_average``."""
-        if not self.older_targets:
-            return {}
-        return {"older_targets": [older.state_dict() for older in self.older_targets]}
+        } | self.greedy_q.state_entry() | self.averaged_target.state_entry()
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.q.load_state_dict(state["q"])
@@ -219,8 +202,4 @@ class DQN:
         self.learn_steps = int(state["learn_steps"])
         self.rng.bit_generator.state = state["rng"]
         self.greedy_q.load_state_entry(state)
-        self.older_targets = []
-        for weights in state.get("older_targets", []):
-            older = copy.deepcopy(self.q_target)
-            older.load_state_dict(weights)
-            self.older_targets.append(older)
+        self.averaged_target.load_state_entry(state)

@@ -18,10 +18,13 @@ import torch
 
 
 class CheckpointEnsemble:
-    """``network`` and frozen copies of it taken at the last ``size - 1`` model checkpoints."""
+    """``network`` and frozen copies of it taken at its last ``size - 1`` ``remember`` calls (model
+    checkpoints for greedy actions; hard target copies for Averaged-DQN's targets)."""
 
-    def __init__(self, network: torch.nn.Module, size: int) -> None:
+    def __init__(self, network: torch.nn.Module, size: int, key: str = "greedy_ensemble") -> None:
         self.network = network
+        self.key = key
+        """The name of the copies' entry in an algorithm's state."""
         self.members: deque[torch.nn.Module] = deque(maxlen=size - 1)
 
     def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
@@ -38,17 +41,17 @@ class CheckpointEnsemble:
             self.members.append(self._frozen_copy())
 
     def state_entry(self) -> dict[str, Any]:
-        """The copies, as the ``greedy_ensemble`` entry of an algorithm's state; none when off."""
+        """The copies, as the ``key`` entry of an algorithm's state; none when off."""
         if not self.members.maxlen:
             return {}
-        return {"greedy_ensemble": [member.state_dict() for member in self.members]}
+        return {self.key: [member.state_dict() for member in self.members]}
 
     def load_state_entry(self, algorithm_state: dict[str, Any]) -> None:
         """Restore the copies from an algorithm's state written by ``state_entry``."""
         if not self.members.maxlen:
             return
         self.members.clear()
-        for weights in algorithm_state["greedy_ensemble"]:
+        for weights in algorithm_state[self.key]:
             member = self._frozen_copy()
             member.load_state_dict(weights)
             self.members.append(member)

@@ -135,7 +135,7 @@ def test_averaged_targets_value_next_states_with_the_mean_of_the_last_k_copies(n
         algo.update(batch)
         if step % 2 == 0:
             copies.append([p.clone() for p in algo.q.parameters()])
-    assert len(algo.older_targets) == 2  # with q_target, the last 3 of the 5 copies
+    assert len(algo.averaged_target.members) == 2  # with q_target, the last 3 of the 5 copies
 
     def values(weights, obs):
         net = make_algorithm(name, settings, seed=0, device="cpu").q
