@@ -1,7 +1,8 @@
 # DDPG with TD3's fast setting (configs/td3-fast.yaml): throughput mode with smaller networks
 # (64-64 instead of the paper's 400-300) updated four times as often, a shorter horizon (gamma
-# 0.99), rewards scaled by 0.1 and the TD3 paper's learning rates (1e-3), trained until a
-# checkpoint validates at 95 % (19 of 20); key by key in docs/training.md (The fast DDPG and TD3 settings).
+# 0.99), rewards scaled by 0.1 and the TD3 paper's learning rates (1e-3), plus 3-step returns,
+# trained until a checkpoint validates at 95 % (19 of 20); key by key in docs/training.md
+# (The fast DDPG and TD3 settings).
 name: ddpg-fast
 seed: 0
 policy: ddpg
@@ -10,6 +11,7 @@ algorithm:
   gamma: 0.99
   reward_scale: 0.1
   learning_rates: td3
+  n_step: 3
   actor_hidden_sizes: [64, 64]
   critic_hidden_sizes: [64, 64]
 episodes:
