@@ -1,6 +1,7 @@
 # DDPG with TD3's fast setting (configs/td3-fast.yaml): throughput mode with smaller networks
 # (64-64 instead of the paper's 400-300) updated four times as often, a shorter horizon (gamma
-# 0.99), rewards scaled by 0.1 and the TD3 paper's learning rates (1e-3), plus 3-step returns,
+# 0.99), rewards scaled by 0.1 and the TD3 paper's learning rates (1e-3), plus 3-step returns
+# and greedy actions from the mean of the last five checkpoints' actors (training unchanged),
 # trained until a checkpoint validates at 95 % (19 of 20); key by key in docs/training.md
 # (The fast DDPG and TD3 settings).
 name: ddpg-fast
@@ -12,6 +13,7 @@ algorithm:
   reward_scale: 0.1
   learning_rates: td3
   n_step: 3
+  greedy_ensemble: 5
   actor_hidden_sizes: [64, 64]
   critic_hidden_sizes: [64, 64]
 episodes:
