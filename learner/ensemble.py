@@ -1,11 +1,13 @@
-"""Greedy actions from a network and the same network at the last few model checkpoints.
+"""A network and frozen copies of it from its last few ``remember`` calls, averaged.
 
-A fast run's checkpoints can fail on validation while the training episodes around them succeed
-(docs/training.md, A greedy ensemble of checkpoints): a snapshot of a network that moves
-thousands of learning steps an episode is one sample of a moving policy. Averaging the outputs of
-the live network and of its copies at the last ``size - 1`` checkpoints acts on what those
-snapshots agree on. Only greedy actions use the ensemble; exploring actions, and so training,
-do not.
+Its first use is greedy actions from the last few model checkpoints: a fast run's checkpoints
+can fail on validation while the training episodes around them succeed (docs/training.md, A
+greedy ensemble of checkpoints), since a snapshot of a network that moves thousands of learning
+steps an episode is one sample of a moving policy, and averaging the outputs of the live network
+and of its copies at the last ``size - 1`` checkpoints acts on what those snapshots agree on.
+Only greedy actions use that ensemble; exploring actions, and so training, do not. The same
+mechanism holds Averaged-DQN's targets (``DQN``, ``target_average``): the target network and its
+hard copies before.
 """
 
 from __future__ import annotations
