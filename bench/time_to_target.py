@@ -8,7 +8,9 @@ Each method trains through `tether run` (real processes, loopback TCP) with its 
 config (configs/METHOD.yaml), its throughput-mode one (configs/METHOD-throughput.yaml) or its
 fast variant (configs/METHOD-fast.yaml, its own early stop switched off so that all modes stop
 alike) until the budget is spent, or until its training episodes have succeeded ≥ 90 % over the last 20 and
-MARGIN more checkpoints were written (greedy validation can trail the exploring episodes).
+MARGIN more checkpoints were written (greedy validation can trail the exploring episodes), or as
+many as its greedy ensemble holds when that is more (`greedy_ensemble`: the greedy policy at a
+checkpoint averages it and the ones before, so it lags by design).
 Then its checkpoints are validated in the order they were written, greedy on validation seeds
 as `tether select` does, starting at the first one whose 20-episode training window had
 reached 50 % (checkpoints before it are not tried: a conservative shortcut), and stopping at
@@ -43,6 +45,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from learner.algorithms import default_config
 from learner.atomic import write_text_atomically
 from learner.config import load_config
 from learner.provenance import provenance
@@ -57,7 +60,8 @@ WINDOW = 20
 checkpoint worth validating."""
 FIRST_TRIED = 0.5
 MARGIN = 2
-"""Checkpoints written after the training window reached TARGET, before training stops."""
+"""Checkpoints written after the training window reached TARGET, before training stops (at
+least; see ``margin_checkpoints``)."""
 CONFIGS = {"paper": "configs/{}.yaml", "throughput": "configs/{}-throughput.yaml",
            "fast": "configs/{}-fast.yaml"}
 CHECKPOINT_EVERY = {"paper": 5, "throughput": 10, "fast": 10}
@@ -89,21 +93,29 @@ def window_rates(records: list[dict[str, Any]]) -> list[float | None]:
             for i in range(len(successes))]
 
 
-def train(config: str, every: int, budget_s: float, run_dir: Path, log: Path,
+def margin_checkpoints(config: str) -> int:
+    """MARGIN, or the config's greedy ensemble size when larger: then the last checkpoint
+    written before training stops acts greedily with checkpoints from past the trigger only."""
+    trained = load_config(config)
+    return max(MARGIN, default_config(trained.policy, trained.algorithm).greedy_ensemble)
+
+
+def train(config: str, every: int, margin: int, budget_s: float, run_dir: Path, log: Path,
           seed: int) -> Training:
-    """Run `tether run` until the budget, the trigger plus MARGIN checkpoints, or its end."""
+    """Run `tether run` until the budget, the trigger plus its margin, or its end."""
     sets = {"seed": str(seed), "progress_bar": "false", "message_log": "false",
             "training.tensorboard": "false", "training.device": '"cpu"',
             "training.checkpoint_every_episodes": str(every), "training.stop_when": "null"}
     argv = [sys.executable, "-m", "tether", "run", "--config", config, "--run-dir", str(run_dir)]
     for key, value in sets.items():
         argv += ["--set", f"{key}={value}"]
-    return supervise(argv, budget_s, run_dir, log, every)
+    return supervise(argv, budget_s, run_dir, log, (every, margin))
 
 
 def supervise(argv: list[str], budget_s: float, run_dir: Path, log: Path,
-              every: int | None) -> Training:
-    """Run ``argv`` until the budget or its end, or (``every`` given) the trigger's margin."""
+              trigger: tuple[int, int] | None) -> Training:
+    """Run ``argv`` until the budget or its end, or (``trigger`` given as checkpoint_every,
+    margin) the trigger's margin."""
     start = time.time()
     with log.open("a") as stderr:
         process = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=stderr, stderr=stderr,
@@ -114,7 +126,7 @@ def supervise(argv: list[str], budget_s: float, run_dir: Path, log: Path,
             if process.poll() is not None:
                 stopped_by = "end of run" if process.returncode == 0 else f"exit {process.returncode}"
                 break
-            if every is not None and trigger_passed(run_dir, every):
+            if trigger is not None and trigger_passed(run_dir, *trigger):
                 stopped_by = "training window ≥ 90 %"
                 break
             time.sleep(POLL_S)
@@ -126,13 +138,13 @@ def supervise(argv: list[str], budget_s: float, run_dir: Path, log: Path,
     return Training(run_dir, seconds, stopped_by, read_records(run_dir), written)
 
 
-def trigger_passed(run_dir: Path, every: int) -> bool:
+def trigger_passed(run_dir: Path, every: int, margin: int) -> bool:
     if not (run_dir / "episodes.jsonl").exists():
         return False
     rates = window_rates(read_records(run_dir))
     first = next((i + 1 for i, rate in enumerate(rates) if rate is not None and rate >= TARGET),
                  None)
-    return first is not None and len(rates) >= first + MARGIN * every
+    return first is not None and len(rates) >= first + margin * every
 
 
 def _stop(process: subprocess.Popen) -> None:
@@ -184,7 +196,7 @@ def steadiness(training: Training, after: int, span: int, episodes: int,
     argv = [sys.executable, "-m", "tether", "run", "--resume", str(training.run_dir),
             "--set", f"episodes.count={after + span}"]
     print(f"  steadiness: resuming to episode {after + span}", flush=True)
-    extended = supervise(argv, float("inf"), training.run_dir, log, every=None)
+    extended = supervise(argv, float("inf"), training.run_dir, log, trigger=None)
     trained = load_config(training.run_dir / "config.yaml")
     rates = {}
     for count in sorted(c for c in checkpoints(training.run_dir) if after < c <= after + span):
@@ -238,18 +250,19 @@ def baseline_validation(episodes: int) -> float:
 def measure(method: str, mode: str, seed: int, budget_s: float, episodes: int,
             steady_episodes: int, scratch: Path) -> dict:
     config = config_path(method, mode)
-    every = CHECKPOINT_EVERY[mode]
+    every, margin = CHECKPOINT_EVERY[mode], margin_checkpoints(config)
     name = f"{method}-{mode}-seed{seed}"
     log = scratch / f"{name}.log"
     print(f"{method} {mode} seed {seed}: training ({config}, budget {budget_s / 60:.0f} min)",
           flush=True)
-    training = train(config, every, budget_s, scratch / name, log, seed)
+    training = train(config, every, margin, budget_s, scratch / name, log, seed)
     print(f"  stopped by {training.stopped_by} after {training.seconds / 60:.1f} min, "
           f"{len(training.records)} episodes", flush=True)
     result = {"method": method, "mode": mode, "seed": seed, "config": config,
               "budget_min": budget_s / 60, "trained_min": round(training.seconds / 60, 1),
               "stopped_by": training.stopped_by, "episodes_trained": len(training.records),
-              "checkpoint_every": every, **first_validated(training, episodes)}
+              "checkpoint_every": every, "margin_checkpoints": margin,
+              **first_validated(training, episodes)}
     if steady_episodes and result["reached"]:
         result["steadiness"] = steadiness(training, result["episodes"], steady_episodes,
                                           episodes, log)

@@ -9,7 +9,7 @@ import sys
 import pytest
 
 from bench import time_to_target
-from bench.time_to_target import MARGIN, WINDOW, trigger_passed, window_rates
+from bench.time_to_target import MARGIN, WINDOW, margin_checkpoints, trigger_passed, window_rates
 from tests.conftest import ROOT
 
 
@@ -23,14 +23,21 @@ def test_the_window_is_the_success_rate_of_the_last_episodes_once_it_is_full():
     assert rates[WINDOW - 1 :] == [1 / WINDOW, 2 / WINDOW, 3 / WINDOW]
 
 
-def test_training_stops_margin_checkpoints_after_the_window_reaches_the_target(tmp_path):
+@pytest.mark.parametrize("margin", [MARGIN, 5])
+def test_training_stops_margin_checkpoints_after_the_window_reaches_the_target(tmp_path, margin):
     every = 5
     reached = [True] * WINDOW  # the window is full and at 100 % after episode WINDOW
-    for extra, expected in ((MARGIN * every - 1, False), (MARGIN * every, True)):
+    for extra, expected in ((margin * every - 1, False), (margin * every, True)):
         (tmp_path / "episodes.jsonl").write_text(
             "".join(json.dumps(r) + "\n" for r in records(reached + [False] * extra)))
-        assert trigger_passed(tmp_path, every) is expected
-    assert not trigger_passed(tmp_path / "not-started", every)
+        assert trigger_passed(tmp_path, every, margin) is expected
+    assert not trigger_passed(tmp_path / "not-started", every, margin)
+
+
+def test_the_margin_covers_a_greedy_ensemble_so_its_last_checkpoint_is_all_past_the_trigger():
+    assert margin_checkpoints("configs/dqn.yaml") == MARGIN
+    assert margin_checkpoints("configs/dqn-fast.yaml") == 5 > MARGIN
+    assert margin_checkpoints("configs/ddpg-fast.yaml") == 5
 
 
 def test_validation_starts_where_the_window_reached_half_and_stops_at_the_target(
@@ -72,7 +79,7 @@ def test_steadiness_is_the_share_of_later_checkpoints_at_the_target_within_the_s
         validated.append(checkpoint.name)
         return {"success_rate": scores[checkpoint.name]}
 
-    def fake_supervise(argv, budget_s, run_dir, log, every):
+    def fake_supervise(argv, budget_s, run_dir, log, trigger):
         resumed.append(argv[argv.index("--set") + 1])
         return time_to_target.Training(run_dir, 1.0, "end of run", [])
 
@@ -120,20 +127,22 @@ def test_bad_seed_counts_are_refused_in_one_line(capsys):
 def test_the_fast_variants_train_with_their_own_early_stop_off(tmp_path, monkeypatch):
     """All modes stop alike, by the bench's trigger; a fast config's stop_when would end the run
     at its own validation instead."""
-    runs = []
+    runs, triggers = [], []
 
-    def fake_supervise(argv, budget_s, run_dir, log, every):
+    def fake_supervise(argv, budget_s, run_dir, log, trigger):
         runs.append(argv)
+        triggers.append(trigger)
         return time_to_target.Training(run_dir, 1.0, "end of run", [])
 
     monkeypatch.setattr(time_to_target, "supervise", fake_supervise)
     config = time_to_target.config_path("ddqn", "fast")
     assert config == "configs/ddqn-fast.yaml" and (ROOT / config).is_file()
-    time_to_target.train(config, 10, 60.0, tmp_path / "run", tmp_path / "log", seed=2)
+    time_to_target.train(config, 10, 5, 60.0, tmp_path / "run", tmp_path / "log", seed=2)
     argv = runs[0]
     sets = [argv[i + 1] for i, arg in enumerate(argv) if arg == "--set"]
     assert argv[argv.index("--config") + 1] == config
     assert "training.stop_when=null" in sets and "seed=2" in sets
+    assert triggers == [(10, 5)]
 
 
 def test_a_mode_without_the_methods_config_is_refused_by_name(tmp_path, monkeypatch, capsys):
@@ -210,5 +219,5 @@ def test_an_interrupted_bench_stops_the_training_run_it_started(tmp_path, monkey
     with pytest.raises(KeyboardInterrupt):
         # A stand-in for a training run: it waits for a signal, so only _stop can end it.
         time_to_target.supervise([sys.executable, "-c", "import signal; signal.pause()"], 600,
-                                 tmp_path, tmp_path / "log", every=1)
+                                 tmp_path, tmp_path / "log", trigger=(1, MARGIN))
     assert started[0].poll() is not None  # stopped and reaped, not left running on its own
