@@ -1,7 +1,10 @@
 # TD3's fast setting: throughput mode with smaller networks (64-64 instead of the paper's
 # 400-300) updated four times as often, a shorter horizon (gamma 0.99), rewards scaled by 0.1 and
-# the TD3 paper's learning rates (1e-3), trained until a checkpoint validates at 95 % (19 of 20);
-# key by key against the paper in docs/training.md (The fast DDPG and TD3 settings).
+# the TD3 paper's learning rates (1e-3), 3-step returns, and greedy actions from the mean of the
+# last five checkpoints' actors; of TD3's three changes to DDPG it keeps the twin critics'
+# minimum, without target smoothing or the delayed actor. Trained until a checkpoint validates
+# at 95 % (19 of 20); key by key against the paper in docs/training.md (The fast DDPG and TD3
+# settings).
 name: td3-fast
 seed: 0
 policy: td3
@@ -10,6 +13,10 @@ algorithm:
   gamma: 0.99
   reward_scale: 0.1
   learning_rates: td3
+  n_step: 3
+  greedy_ensemble: 5
+  target_noise: 0.0
+  policy_delay: 1
   actor_hidden_sizes: [64, 64]
   critic_hidden_sizes: [64, 64]
 episodes:
