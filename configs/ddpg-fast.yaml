@@ -2,7 +2,7 @@
 # (64-64 instead of the paper's 400-300) updated four times as often, a shorter horizon (gamma
 # 0.99), rewards scaled by 0.1 and the TD3 paper's learning rates (1e-3), plus 3-step returns
 # and greedy actions from the mean of the last five checkpoints' actors (training unchanged),
-# trained until a checkpoint validates at 95 % (19 of 20); key by key in docs/training.md
+# trained until a checkpoint validates at 95 % (46 of 48); key by key in docs/training.md
 # (The fast DDPG and TD3 settings).
 name: ddpg-fast
 seed: 0
@@ -26,4 +26,4 @@ sims:
 training:
   updates_per_env_tick: 0.25
   checkpoint_every_episodes: 10
-  stop_when: {validation_success: 0.95, validation_episodes: 20, training_success: 0.5}
+  stop_when: {validation_success: 0.95, validation_episodes: 48, training_success: 0.5}
