@@ -2,9 +2,9 @@
 # 400-300) updated four times as often, a shorter horizon (gamma 0.99), rewards scaled by 0.1 and
 # the TD3 paper's learning rates (1e-3), 3-step returns, and greedy actions from the mean of the
 # last five checkpoints' actors; of TD3's three changes to DDPG it keeps the twin critics'
-# minimum, without target smoothing or the delayed actor. Trained until a checkpoint validates
-# at 95 % (46 of 48); key by key against the paper in docs/training.md (The fast DDPG and TD3
-# settings).
+# minimum, without target smoothing or the delayed actor. Trained until a checkpoint succeeds on
+# all 48 validation episodes (two models that stopped at 95 % tested below it); key by key
+# against the paper in docs/training.md (The fast DDPG and TD3 settings).
 name: td3-fast
 seed: 0
 policy: td3
@@ -29,4 +29,4 @@ sims:
 training:
   updates_per_env_tick: 0.25
   checkpoint_every_episodes: 10
-  stop_when: {validation_success: 0.95, validation_episodes: 48, training_success: 0.5}
+  stop_when: {validation_success: 1.0, validation_episodes: 48, training_success: 0.5}
