@@ -114,8 +114,8 @@ def train(config: str, every: int, margin: int, budget_s: float, run_dir: Path, 
 
 def supervise(argv: list[str], budget_s: float, run_dir: Path, log: Path,
               trigger: tuple[int, int] | None) -> Training:
-    """Run ``argv`` until the budget or its end, or (``trigger`` given as checkpoint_every,
-    margin) the trigger's margin."""
+    """Run ``argv`` until the budget or its end, or, with ``trigger`` = (checkpoint_every,
+    margin), until the training window's 90 % is that many checkpoints behind."""
     start = time.time()
     with log.open("a") as stderr:
         process = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=stderr, stderr=stderr,

@@ -35,9 +35,9 @@ def test_training_stops_margin_checkpoints_after_the_window_reaches_the_target(t
 
 
 def test_the_margin_covers_a_greedy_ensemble_so_its_last_checkpoint_is_all_past_the_trigger():
-    assert margin_checkpoints("configs/dqn.yaml") == MARGIN
-    assert margin_checkpoints("configs/dqn-fast.yaml") == 5 > MARGIN
-    assert margin_checkpoints("configs/ddpg-fast.yaml") == 5
+    assert margin_checkpoints(str(ROOT / "configs/dqn.yaml")) == MARGIN
+    assert margin_checkpoints(str(ROOT / "configs/dqn-fast.yaml")) == 5 > MARGIN
+    assert margin_checkpoints(str(ROOT / "configs/td3-fast.yaml")) == 5
 
 
 def test_validation_starts_where_the_window_reached_half_and_stops_at_the_target(
