@@ -109,13 +109,13 @@ def train(config: str, every: int, margin: int, budget_s: float, run_dir: Path, 
     argv = [sys.executable, "-m", "tether", "run", "--config", config, "--run-dir", str(run_dir)]
     for key, value in sets.items():
         argv += ["--set", f"{key}={value}"]
-    return supervise(argv, budget_s, run_dir, log, (every, margin))
+    return supervise(argv, budget_s, run_dir, log, past_trigger=margin * every)
 
 
 def supervise(argv: list[str], budget_s: float, run_dir: Path, log: Path,
-              trigger: tuple[int, int] | None) -> Training:
-    """Run ``argv`` until the budget or its end, or, with ``trigger`` = (checkpoint_every,
-    margin), until the training window's 90 % is that many checkpoints behind."""
+              past_trigger: int | None) -> Training:
+    """Run ``argv`` until the budget or its end, or (``past_trigger`` given) until that many
+    episodes were recorded after the training window first reached TARGET."""
     start = time.time()
     with log.open("a") as stderr:
         process = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=stderr, stderr=stderr,
@@ -126,7 +126,7 @@ def supervise(argv: list[str], budget_s: float, run_dir: Path, log: Path,
             if process.poll() is not None:
                 stopped_by = "end of run" if process.returncode == 0 else f"exit {process.returncode}"
                 break
-            if trigger is not None and trigger_passed(run_dir, *trigger):
+            if past_trigger is not None and trigger_passed(run_dir, past_trigger):
                 stopped_by = "training window ≥ 90 %"
                 break
             time.sleep(POLL_S)
@@ -138,13 +138,13 @@ def supervise(argv: list[str], budget_s: float, run_dir: Path, log: Path,
     return Training(run_dir, seconds, stopped_by, read_records(run_dir), written)
 
 
-def trigger_passed(run_dir: Path, every: int, margin: int) -> bool:
+def trigger_passed(run_dir: Path, past_trigger: int) -> bool:
     if not (run_dir / "episodes.jsonl").exists():
         return False
     rates = window_rates(read_records(run_dir))
     first = next((i + 1 for i, rate in enumerate(rates) if rate is not None and rate >= TARGET),
                  None)
-    return first is not None and len(rates) >= first + margin * every
+    return first is not None and len(rates) >= first + past_trigger
 
 
 def _stop(process: subprocess.Popen) -> None:
@@ -196,7 +196,7 @@ def steadiness(training: Training, after: int, span: int, episodes: int,
     argv = [sys.executable, "-m", "tether", "run", "--resume", str(training.run_dir),
             "--set", f"episodes.count={after + span}"]
     print(f"  steadiness: resuming to episode {after + span}", flush=True)
-    extended = supervise(argv, float("inf"), training.run_dir, log, trigger=None)
+    extended = supervise(argv, float("inf"), training.run_dir, log, past_trigger=None)
     trained = load_config(training.run_dir / "config.yaml")
     rates = {}
     for count in sorted(c for c in checkpoints(training.run_dir) if after < c <= after + span):

@@ -30,8 +30,8 @@ def test_training_stops_margin_checkpoints_after_the_window_reaches_the_target(t
     for extra, expected in ((margin * every - 1, False), (margin * every, True)):
         (tmp_path / "episodes.jsonl").write_text(
             "".join(json.dumps(r) + "\n" for r in records(reached + [False] * extra)))
-        assert trigger_passed(tmp_path, every, margin) is expected
-    assert not trigger_passed(tmp_path / "not-started", every, margin)
+        assert trigger_passed(tmp_path, margin * every) is expected
+    assert not trigger_passed(tmp_path / "not-started", margin * every)
 
 
 def test_the_margin_covers_a_greedy_ensemble_so_its_last_checkpoint_is_all_past_the_trigger():
@@ -79,7 +79,7 @@ def test_steadiness_is_the_share_of_later_checkpoints_at_the_target_within_the_s
         validated.append(checkpoint.name)
         return {"success_rate": scores[checkpoint.name]}
 
-    def fake_supervise(argv, budget_s, run_dir, log, trigger):
+    def fake_supervise(argv, budget_s, run_dir, log, past_trigger):
         resumed.append(argv[argv.index("--set") + 1])
         return time_to_target.Training(run_dir, 1.0, "end of run", [])
 
@@ -129,9 +129,9 @@ def test_the_fast_variants_train_with_their_own_early_stop_off(tmp_path, monkeyp
     at its own validation instead."""
     runs, triggers = [], []
 
-    def fake_supervise(argv, budget_s, run_dir, log, trigger):
+    def fake_supervise(argv, budget_s, run_dir, log, past_trigger):
         runs.append(argv)
-        triggers.append(trigger)
+        triggers.append(past_trigger)
         return time_to_target.Training(run_dir, 1.0, "end of run", [])
 
     monkeypatch.setattr(time_to_target, "supervise", fake_supervise)
@@ -142,7 +142,7 @@ def test_the_fast_variants_train_with_their_own_early_stop_off(tmp_path, monkeyp
     sets = [argv[i + 1] for i, arg in enumerate(argv) if arg == "--set"]
     assert argv[argv.index("--config") + 1] == config
     assert "training.stop_when=null" in sets and "seed=2" in sets
-    assert triggers == [(10, 5)]
+    assert triggers == [5 * 10]
 
 
 def test_a_mode_without_the_methods_config_is_refused_by_name(tmp_path, monkeypatch, capsys):
@@ -219,5 +219,5 @@ def test_an_interrupted_bench_stops_the_training_run_it_started(tmp_path, monkey
     with pytest.raises(KeyboardInterrupt):
         # A stand-in for a training run: it waits for a signal, so only _stop can end it.
         time_to_target.supervise([sys.executable, "-c", "import signal; signal.pause()"], 600,
-                                 tmp_path, tmp_path / "log", trigger=(1, MARGIN))
+                                 tmp_path, tmp_path / "log", past_trigger=MARGIN)
     assert started[0].poll() is not None  # stopped and reaped, not left running on its own
