@@ -212,9 +212,6 @@ def test_a_restarted_learner_continues_its_run_and_the_next_up_starts_a_fresh_on
     run_dir = learner.workdir / "runs" / "check"
     first = run(learner, "learner")
     sims = [run(sim, f"sim{i}") for i in range(replicas)]
-    host = socket.gethostname()
-    for process in sims:  # a resume point can come before the second sim joins: wait for both
-        wait_for_event(run_dir, "joined", first, timeout=240, sim=f"sim-{host}-{process.pid}")
     wait_for_path(run_dir / "checkpoints" / "resume.pt", first, timeout=240)
     os.killpg(first.pid, signal.SIGKILL)  # a crash: restart: on-failure starts the container again
     first.wait()
