@@ -29,6 +29,10 @@ DOCKERFILE = ROOT / "docker" / "Dockerfile"
 VARIABLES = ("CONFIG", "RUN", "SIMS", "ENVS", "STUDY")
 """What docker/compose.yaml reads from the environment; unset unless a test sets them."""
 EPISODES = 4
+RESTART_EPISODES = 12
+"""Three rounds of the two simulators' four environments: when the first resume point (two
+episodes in) is written, ten are still to come, so no simulator has been told Goodbye by the
+time the test kills the learner, and both must rejoin the restarted one."""
 
 
 def _compose_binary() -> Path | None:
@@ -140,11 +144,11 @@ WORKDIR = _dockerfile("WORKDIR")
 IMAGE_ENTRYPOINT = json.loads(_dockerfile("ENTRYPOINT"))
 
 
-def short_config(folder: Path) -> str:
+def short_config(folder: Path, episodes: int) -> str:
     """configs/default.yaml (what `up` trains) cut to a few short episodes; its file name
     relative to the workdir, for CONFIG."""
     config = yaml.safe_load((ROOT / "configs" / "default.yaml").read_text())
-    config["episodes"] |= {"count": EPISODES, "robots": 2}
+    config["episodes"] |= {"count": episodes, "robots": 2}
     config["world"] = {"max_ticks": 150}
     config["training"] |= {"checkpoint_every_episodes": 2}
     config["progress_bar"] = False
@@ -154,16 +158,16 @@ def short_config(folder: Path) -> str:
 
 @pytest.fixture
 def stack(tmp_path):
-    """start(SIMS) -> (learner Container, sim Container, replicas): the services as the binary
-    renders them with CONFIG (a short run), RUN=check and SIMS; every process it starts is
-    killed after the test."""
+    """start(SIMS, episodes) -> (learner Container, sim Container, replicas): the services as
+    the binary renders them with CONFIG (a short run of that many episodes), RUN=check and
+    SIMS; every process it starts is killed after the test."""
     started: list[subprocess.Popen] = []
     volumes: dict[str, Path] = {}
 
-    def start(sims: int):
+    def start(sims: int, episodes: int = EPISODES):
         root = tmp_path / "tether"
         root.mkdir()
-        services = model(CONFIG=short_config(root), RUN="check", SIMS=str(sims))["services"]
+        services = model(CONFIG=short_config(root, episodes), RUN="check", SIMS=str(sims))["services"]
         learner = Container(services["learner"], root, volumes)
         sim = Container(services["sim"], root, volumes)
         return learner, sim, services["sim"]["deploy"]["replicas"]
@@ -208,7 +212,7 @@ def test_the_services_commands_train_a_run_with_scaled_simulators(stack, tmp_pat
 
 def test_a_restarted_learner_continues_its_run_and_the_next_up_starts_a_fresh_one(stack, tmp_path):
     start, run = stack
-    learner, sim, replicas = start(sims=2)
+    learner, sim, replicas = start(sims=2, episodes=RESTART_EPISODES)
     run_dir = learner.workdir / "runs" / "check"
     first = run(learner, "learner")
     sims = [run(sim, f"sim{i}") for i in range(replicas)]
@@ -223,9 +227,10 @@ def test_a_restarted_learner_continues_its_run_and_the_next_up_starts_a_fresh_on
     events = read_events(run_dir)
     assert [e["event"] for e in events].count("resumed") == 1
     joined = [e["sim"] for e in events if e["event"] == "joined"]
-    assert len(joined) == 2 * replicas and len(set(joined)) == replicas  # the same sims rejoined
-    assert sorted(r["episode"] for r in read_records(run_dir)) == list(range(EPISODES))
-    assert json.loads((run_dir / "summary.json").read_text())["episodes"] == EPISODES
+    # the same sims rejoined
+    assert len(joined) == 2 * replicas and len(set(joined)) == replicas, _logs(tmp_path)
+    assert sorted(r["episode"] for r in read_records(run_dir)) == list(range(RESTART_EPISODES))
+    assert json.loads((run_dir / "summary.json").read_text())["episodes"] == RESTART_EPISODES
 
     later = run(learner, "learner")  # `up` again after the run finished
     fresh = run_dir.parent / "check-2"
