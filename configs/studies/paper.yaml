@@ -1,24 +1,25 @@
 # The paper's study (Bloom, Mukherjee and Pinciroli, IROS 2022): five experiments over 24
-# trained models, every test point 500 greedy episodes on the fixed test seeds. Keys:
-# docs/study.md. The cells train in throughput mode, the configuration that reaches the
-# paper's level fastest on a CPU (docs/training.md), with fewer episodes than the paper's
-# 1,000 and a gate curriculum twice as fast; the report names this next to every number.
+# trained models, each trained on three seeds, every test point 500 greedy episodes on the fixed
+# test seeds. Keys: docs/study.md. The cells train with the fast recipes (configs/*-fast.yaml:
+# throughput mode, a shorter horizon, an early stop once a checkpoint validates at the cell's
+# own setting), at most 300 episodes, where the paper trains 1,000; the report names this next
+# to every number.
 name: paper
 methods: [dqn, ddqn, ddpg, td3]
-seeds: [0]
+seeds: [0, 1, 2]
 training:
-  dqn:  {config: configs/dqn-throughput.yaml,  set: {episodes.count: 400}}
-  ddqn: {config: configs/ddqn-throughput.yaml, set: {episodes.count: 400}}
-  ddpg: {config: configs/ddpg-throughput.yaml, set: {episodes.count: 700}}
-  td3:  {config: configs/td3-throughput.yaml,  set: {episodes.count: 700}}
+  dqn:  {config: configs/dqn-fast.yaml,  set: {episodes.count: 300}}
+  ddqn: {config: configs/ddqn-fast.yaml, set: {episodes.count: 300}}
+  ddpg: {config: configs/ddpg-fast.yaml, set: {episodes.count: 300}}
+  td3:  {config: configs/td3-fast.yaml,  set: {episodes.count: 300}}
 conditions:
   open: {}
   fail50: {failures: 0.5}
   cyl2: {scenario: cylinders, obstacles: 2}
-  # The paper's curriculum shrinks the opening from 10 m by 0.5 m every 50 episodes, to 4 m at
-  # episode 600; here every 25 episodes, to 4 m at episode 300, so that a 400-episode cell still
-  # trains 100 episodes at the final opening.
-  gate: {scenario: gate, gate_curriculum: true, set: {episodes.gate_curriculum.every_episodes: 25}}
+  # The paper shrinks the opening from the arena's width to 4 m without saying how fast; here
+  # by 0.5 m every 15 episodes, to 4 m at episode 180, so that a 300-episode cell still trains
+  # 120 episodes at the final opening.
+  gate: {scenario: gate, gate_curriculum: true, set: {episodes.gate_curriculum.every_episodes: 15}}
 selection: {episodes: 20, every: 2}
 test_episodes: 500
 test_envs: 64
