@@ -43,6 +43,21 @@ def wait_for_file(path: Path, process: subprocess.Popen, timeout: float = 30.0) 
     raise AssertionError(f"{path} not written within {timeout} s")
 
 
+def marked_processes(variable: str, value: Path) -> list[int]:
+    """Processes other than this one whose environment sets ``variable`` to ``value`` resolved:
+    how a study or a search finds every process it started."""
+    marker = f"{variable}={value.resolve()}".encode()
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit() and int(entry.name) != os.getpid():
+            try:
+                if marker in (entry / "environ").read_bytes().split(b"\0"):
+                    found.append(int(entry.name))
+            except OSError:
+                continue
+    return found
+
+
 @pytest.fixture
 def learner_process(tmp_path):
     """Start `tether learn` with extra --set options; stops it (SIGTERM) after the test."""

@@ -4,7 +4,6 @@ processes on a local Ray — killed, continued, failed and redrawn."""
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -15,7 +14,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from tests.conftest import ROOT, tether
+from tests.conftest import ROOT, marked_processes, tether
 from tether.study.engine import Unit, reserved_cpus, time_left_s
 from tether.study.results import wilson_interval
 from tether.study.spec import StudyError, cells, load_study, matching, parse_study
@@ -233,16 +232,7 @@ def _events(out: Path) -> list[dict]:
 
 def _study_processes(out: Path) -> list[int]:
     """Processes started for the study in ``out`` (they carry TETHER_STUDY=out)."""
-    marker = f"TETHER_STUDY={out.resolve()}".encode()
-    found = []
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit() and int(entry.name) != os.getpid():
-            try:
-                if marker in (entry / "environ").read_bytes().split(b"\0"):
-                    found.append(int(entry.name))
-            except OSError:
-                continue
-    return found
+    return marked_processes("TETHER_STUDY", out)
 
 
 def _wait_for(condition, process: subprocess.Popen | None, what: str) -> None:

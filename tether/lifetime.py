@@ -17,6 +17,7 @@ import ctypes
 import ctypes.util
 import os
 import signal
+import subprocess
 import sys
 from collections.abc import Callable
 
@@ -48,3 +49,18 @@ def ending_with_this_process() -> Callable[[], None]:
                 os._exit(128 + signal.SIGTERM)
 
     return end_with_parent
+
+
+def stop_process_group(child: subprocess.Popen, wait_s: float) -> None:
+    """SIGTERM the whole process group that ``child`` leads (started with
+    ``start_new_session``; it unwinds as on Ctrl-C), then SIGKILL what stays past ``wait_s``."""
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        try:
+            os.killpg(child.pid, sig)
+        except ProcessLookupError:
+            return
+        try:
+            child.wait(timeout=wait_s)
+            return
+        except subprocess.TimeoutExpired:
+            continue

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import os
-import signal
 import subprocess
 import sys
 import time
@@ -21,7 +20,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from tether.lifetime import ending_with_this_process
+from tether.lifetime import ending_with_this_process, stop_process_group
 from tether.study.estimate import cell_config, estimate_s, measured_scale
 from tether.study.results import (
     EVENTS_FILE,
@@ -118,24 +117,10 @@ def run_unit(out: str, unit_args: list[str], log: str) -> dict[str, Any]:
         try:
             status = child.wait()
         except BaseException:  # cancelled (KeyboardInterrupt) or the worker is going away
-            _stop_group(child)
+            stop_process_group(child, STOP_WAIT_S)
             raise
     return {"ok": status == 0, "status": status, "wall_s": round(time.monotonic() - started, 1),
             "error": None if status == 0 else _last_line(Path(log))}
-
-
-def _stop_group(child: subprocess.Popen) -> None:
-    """SIGTERM the unit's whole process group (it unwinds as on Ctrl-C), SIGKILL what stays."""
-    for sig, wait_s in ((signal.SIGTERM, STOP_WAIT_S), (signal.SIGKILL, STOP_WAIT_S)):
-        try:
-            os.killpg(child.pid, sig)
-        except ProcessLookupError:
-            return
-        try:
-            child.wait(timeout=wait_s)
-            return
-        except subprocess.TimeoutExpired:
-            continue
 
 
 def _last_line(log: Path) -> str:
