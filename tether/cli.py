@@ -156,6 +156,26 @@ def _parser() -> argparse.ArgumentParser:
                        help="redraw DIR's results, figures and report; run nothing")
     study.set_defaults(func=_cmd_study)
 
+    tune = commands.add_parser("tune", help="search hyperparameters on Optuna: real runs to the "
+                               "validation target over several conditions, resumable")
+    tune.add_argument("space", type=Path, nargs="?", help="search-space file (configs/tune/*.yaml)")
+    tune.add_argument("--out", type=Path, help="search directory: the SQLite storage, trial runs, "
+                                              "report.md")
+    tune.add_argument("--storage", metavar="URL",
+                      help="an Optuna RDB storage shared by searchers on several machines, e.g. "
+                           "postgresql://HOST/DB (default: sqlite in --out)")
+    tune.add_argument("--trials", type=_count, help="finished trials to reach (default: the "
+                                                    "space's budget.trials)")
+    tune.add_argument("--jobs", type=_count, default=1, help="trials side by side, each a searcher "
+                                                             "process on the storage")
+    tune.add_argument("--worker", type=_at_least(int, 0, "a whole number"), default=0,
+                      help="this searcher's index among those sharing the storage (its sampler "
+                           "seed); --jobs numbers its own")
+    tune.add_argument("--report", type=Path, metavar="DIR",
+                      help="write DIR/report.md (best trials, importances) from the storage; "
+                           "run nothing")
+    tune.set_defaults(func=_cmd_tune)
+
     plot = commands.add_parser("plot", help="draw learning curves of one or more run directories")
     plot.add_argument("run_dirs", type=Path, nargs="+")
     plot.add_argument("--out", type=Path, help="PNG file (default: RUN_DIR/curves.png)")
@@ -378,6 +398,13 @@ def _cmd_study(args: argparse.Namespace) -> int:
 
     return study_command(args.study, args.out, only=args.only, dry_run=args.dry_run,
                          address=args.address, report=args.report)
+
+
+def _cmd_tune(args: argparse.Namespace) -> int:
+    from tether.tune.command import tune_command
+
+    return tune_command(args.space, args.out, storage=args.storage, trials=args.trials,
+                        jobs=args.jobs, worker=args.worker, report=args.report)
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
