@@ -1,23 +1,29 @@
-"""report.md: every experiment's table with the paper's number beside ours, the figures, and
-where each model came from. It is drawn from results alone (`tether study --report DIR`).
+"""report.md: how this study differs from the paper, its caveats, our verdict on each of the
+paper's findings, every experiment's figure and table with the paper's number beside ours, the
+training curves, and where each model came from. It is drawn from results alone
+(`tether study --report DIR`).
 
-Every rate carries its 95 % Wilson interval over the test episodes, and every row names the
-training config its model came from, so no figure of a faster variant passes for the paper's.
+Every point gives each seed's rate with its 95 % Wilson interval over the test episodes, and
+the rate pooled over the seeds with a 95 % interval over seeds and episodes
+(tether.study.statistics); every row names the training config its model came from, so no
+figure of a faster variant passes for the paper's.
 """
 
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
 from learner.atomic import write_text_atomically
-from tether.study import figures
+from tether.study import caveats, curves, figures, findings, paper_diff
 from tether.study.estimate import cell_config
-from tether.study.results import cell_dir
+from tether.study.results import cell_dir, read_json
 from tether.study.spec import KIND_PATTERN, Cell, Study, cells
 from tether.study.store import paper_numbers
+from tether.study.words import kind_words, point_words
 
 REPORT_FILE = "report.md"
 TRAJECTORY_SHOWN = 2
@@ -27,32 +33,52 @@ TRAJECTORY_SHOWN = 2
 def write_report(out: Path, study: Study, results: dict[str, Any]) -> None:
     paper = paper_numbers(out, study)
     found = cells(study)
-    rows = results["rows"]
+    seeds = len(study.seeds)
     lines = [f"# Study `{study.name}`", "",
              f"Drawn by `tether study` on {time.strftime('%Y-%m-%d %H:%M %Z')} from the results "
-             f"in this directory. {_progress(found, results, study)}", ""]
-    if paper.get("source"):
-        lines += [f"The paper's numbers are from {paper['source']}. Ours are greedy test runs "
-                  f"on the fixed test seeds ({study.test_episodes} episodes per point), each "
-                  "with its 95 % Wilson interval; each row names the training config its model "
-                  "came from.", ""]
+             f"in this directory. {_progress(found, results)}", "",
+             f"Ours are greedy test runs on the fixed test seeds ({study.test_episodes} episodes "
+             f"per point) of models trained on {seeds} seed{'s' if seeds > 1 else ''} "
+             f"({', '.join(map(str, study.seeds))}). Each seed's rate has its 95 % Wilson "
+             "interval over its test episodes; the pooled rate is the mean of the seeds' rates, "
+             "its 95 % interval a two-level bootstrap over the seeds and, within each, the "
+             "episodes (docs/study.md, The report). Each row names the training config its "
+             "model came from."
+             + (f" The paper's numbers are from {paper['source']}." if paper.get("source") else ""),
+             ""]
+    lines += _differences(study, results, paper)
+    noted = caveats.caveats(results)
+    lines += ["## Caveats", "", *([f"- {line}" for line in noted] or ["None found."]), ""]
+    if paper.get("findings"):
+        lines += ["## The paper's findings, and our verdict", "",
+                  *findings.table(findings.verdicts(paper["findings"], results["points"])), "",
+                  f"Thresholds (ours): robust means within {findings.ROBUST_POINTS:g} points, a "
+                  f"slight drop at most {findings.SLIGHT_DROP_POINTS:g}.", ""]
     for name, experiment in study.experiments.items():
         lines += [f"## {name.replace('_', ' ').capitalize()}", ""]
-        figure = _figure(out, study, name, experiment, rows)
+        figure = _figure(out, study, name, experiment, results["points"])
         if figure:
             lines += [f"![{name}]({figure})", ""]
-        lines += _table(study, found, name, experiment, rows, paper, results["cells"])
-        if paper.get("findings", {}).get(name):
-            lines += ["", f"The paper: {paper['findings'][name]}"]
+        lines += _table(study, found, name, experiment, results, paper)
         if experiment.record_episodes:
-            lines += ["", *_trajectories(out, study, found, name, experiment, rows)]
+            lines += ["", *_trajectories(out, study, found, name, experiment, results["rows"])]
         lines.append("")
+    lines += ["## Training curves", "", *curves.training_curves(out, study, found)]
     lines += _cell_table(found, results["cells"])
     lines += _provenance(results)
     write_text_atomically(out / REPORT_FILE, "\n".join(lines) + "\n")
 
 
-def _progress(found: list[Cell], results: dict[str, Any], study: Study) -> str:
+def _differences(study: Study, results: dict[str, Any], paper: dict[str, Any]) -> list[str]:
+    if not paper.get("setting"):
+        return []
+    return ["## How this study differs from the paper", "",
+            "Drawn from the configs our cells trained with (results.json `run_config`) and the "
+            "paper's setting as its text gives it (the paper file's `setting`).", "",
+            *paper_diff.table(paper_diff.differences(study, results, paper["setting"])), ""]
+
+
+def _progress(found: list[Cell], results: dict[str, Any]) -> str:
     statuses = [results["cells"][c.name]["status"] for c in found]
     points = sum(len(c.points) for c in found)
     return (f"{statuses.count('trained')} of {len(found)} cells trained, "
@@ -60,59 +86,58 @@ def _progress(found: list[Cell], results: dict[str, Any], study: Study) -> str:
             f"done.")
 
 
+def _pct(rate: float, low: float, high: float) -> str:
+    return f"{rate * 100:.1f} % [{low * 100:.1f}, {high * 100:.1f}]"
+
+
 def _rate(row: dict[str, Any] | None) -> str:
-    if row is None:
-        return "not run yet"
-    return (f"{row['success_rate'] * 100:.1f} % [{row['ci95_low'] * 100:.1f}, "
-            f"{row['ci95_high'] * 100:.1f}]")
+    return "not run yet" if row is None else _pct(row["success_rate"], row["ci95_low"], row["ci95_high"])
 
 
 def _table(study: Study, found: list[Cell], name: str, experiment: Any,
-           rows: list[dict[str, Any]], paper: dict[str, Any], cell_info: dict[str, Any]) -> list[str]:
-    by_key = {(r["cell"], r["point"]): r for r in rows}
-    published = {(p["method"], p["train"], p["test"]): p["value"]
-                 for p in paper.get("success_pct", []) if p["experiment"] == name}
-    chosen = [c for c in found if c.kind in experiment.train]
-    points = []
-    for cell in chosen:
-        for point, asked, _ in cell.points:
-            if name in asked and point.name not in points:
-                points.append(point.name)
-    header = ["model", "training"]
-    for point in points:
-        header.append(f"test {point}")
-        if any(key[2] == point for key in published):
-            header.append("paper")
+           results: dict[str, Any], paper: dict[str, Any]) -> list[str]:
+    """A row per model and test point: each seed, the pooled rate and the paper's number."""
+    rows = {(r["cell"], r["point"]): r for r in results["rows"]}
+    pooled = {(p["method"], p["kind"], p["point"]): p for p in results["points"]}
+    models = list(dict.fromkeys((c.method, c.kind) for c in found if c.kind in experiment.train))
+    with_paper = any(p["experiment"] == name for p in paper.get("success_pct", []))
+    header = ["model", "training", "test", *(f"seed {s}" for s in study.seeds), "pooled [95 %]"]
+    if with_paper:
+        header += ["paper", "ours − paper", "vs paper"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    for cell in chosen:
-        status = cell_info[cell.name]["status"]
-        label = cell_info[cell.name]["training_label"]
-        cells_out = [f"{cell.method.upper()} {cell.kind}" + (f" seed {cell.seed}" if len(
-            study.seeds) > 1 else ""), label]
-        grid = {p.name for p, asked, _ in cell.points if name in asked}
-        for point in points:
-            row = by_key.get((cell.name, point))
-            if point not in grid:
-                cells_out.append("—")  # not a point this model is tested at here
-            else:
-                cells_out.append("failed" if row is None and status == "failed" else _rate(row))
-            if any(key[2] == point for key in published):
-                value = published.get((cell.method, cell.kind, point))
-                cells_out.append("—" if value is None else f"{value:.1f} %")
-        lines.append("| " + " | ".join(cells_out) + " |")
+    for method, kind in models:
+        mine = [c for c in found if (c.method, c.kind) == (method, kind)]
+        label = results["cells"][mine[0].name]["training_label"]
+        for point, asked, _ in mine[0].points:
+            if name not in asked:
+                continue
+            out = [f"{method.upper()}, {kind_words(study, kind)}", label, point_words(point)]
+            for cell in mine:
+                row = rows.get((cell.name, point.name))
+                failed = row is None and results["cells"][cell.name]["status"] == "failed"
+                out.append("failed" if failed else _rate(row))
+            pool = pooled.get((method, kind, point.name))
+            out.append("not run yet" if pool is None else
+                       _pct(pool["success_rate"], pool["ci95_low"], pool["ci95_high"]))
+            if with_paper:
+                value = pool["paper"] if pool else None
+                out += (["—", "—", "—"] if value is None or pool is None else
+                        [f"{value:.1f} %", f"{pool['minus_paper']:+.1f}", pool["vs_paper"]])
+            lines.append("| " + " | ".join(out) + " |")
     return lines
 
 
 def _figure(out: Path, study: Study, name: str, experiment: Any,
-            rows: list[dict[str, Any]]) -> str | None:
-    """The heat map for scalability, the bars for resilience; None for the others."""
-    mine = [r for r in rows if name in r["experiments"]]
+            points: list[dict[str, Any]]) -> str | None:
+    """The heat map for scalability, the bars for resilience, from the pooled points; None for
+    the others."""
+    mine = [p for p in points if name in p["experiments"]]
     kinds = [KIND_PATTERN.match(k) for k in experiment.train]
     if name == "scalability":
         columns = [(m, int(k["robots"])) for m in study.methods for k in kinds]
         tested = sorted({p.robots for p in experiment.test if p.robots} or {r["test_robots"]
                                                                            for r in mine})
-        figures.heat_map(out / "scalability.png", mine, columns, tested)
+        figures.heat_map(out / "scalability.png", mine, columns, tested, len(study.seeds))
         return "scalability.png"
     if name == "resilience":
         sizes = sorted({int(k["robots"]) for k in kinds})
@@ -128,15 +153,13 @@ def _trajectories(out: Path, study: Study, found: list[Cell], name: str, experim
                   rows: list[dict[str, Any]]) -> list[str]:
     """Per test point a figure: for each method, the best of its cells there (by test
     success), a few of its recorded successes and failures."""
-    from tether.study.results import read_json
-
     lines = []
     for point in experiment.test:
-        panels, chosen, radius, where = [], [], 2.0, ""
+        panels, chosen, radius, where = [], [], 2.0, point
         for method in study.methods:
             candidates = [r for r in rows if r["method"] == method
                           and f"{r['train_robots']}r-{r['train_condition']}" in experiment.train
-                          and r["point"] == _point_name(point, r["train_robots"])]
+                          and r["point"] == _with_robots(point, r["train_robots"]).name]
             if not candidates:
                 panels.append((method.upper(), []))
                 continue
@@ -145,14 +168,16 @@ def _trajectories(out: Path, study: Study, found: list[Cell], name: str, experim
             result = read_json(cell_dir(out, cell) / "tests" / f"{best['point']}.json") or {}
             log = out / result["log"] if result.get("log") else None
             shown = _shown_episodes(log, log.stat().st_mtime_ns) if log and log.is_file() else []
-            panels.append((f"{method.upper()} ({cell.kind})", shown))
+            panels.append((f"{method.upper()} (trained with {kind_words(study, cell.kind)}, "
+                           f"seed {cell.seed})", shown))
             radius = cell_config(out, cell).world.success_radius_m
             chosen.append(f"{method.upper()}: {cell.name} ({_rate(best)})")
-            where = best["point"]
+            where = _with_robots(point, best["train_robots"])
         if not chosen:
             continue
-        file = f"{name}-{where}.png"
-        figures.trajectory_panels(out / file, f"Cylinder paths at {where}", panels, radius)
+        file = f"{name}-{where.name}.png"
+        figures.trajectory_panels(out / file, f"Paths tested with {point_words(where)}: each "
+                                  "method's best model, successes then failures", panels, radius)
         lines += [f"![trajectories at {file}]({file})", "",
                   f"Best model per method there: {'; '.join(chosen)}. Drawn from the first "
                   f"{experiment.record_episodes} test episodes, kept as message logs; "
@@ -171,10 +196,9 @@ def _shown_episodes(log: Path, mtime_ns: int) -> list[Any]:
             + [e for e in done if not e.success][:TRAJECTORY_SHOWN])
 
 
-def _point_name(point: Any, robots: int) -> str:
-    from dataclasses import replace
-
-    return replace(point, robots=point.robots or robots).name
+def _with_robots(point: Any, robots: int) -> Any:
+    """The point with its team size, where it takes the cell's."""
+    return replace(point, robots=point.robots or robots)
 
 
 def _cell_table(found: list[Cell], info: dict[str, Any]) -> list[str]:

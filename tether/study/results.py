@@ -8,7 +8,9 @@ killed at any moment keeps everything finished and nothing half-written:
 - ``cells/CELL/failed.json``: the cell's last failure, after its retries.
 
 ``results.json`` and ``results.csv`` are gathered from those files (``gather``); a study
-re-run reads the same files, so nothing finished is done twice.
+re-run reads the same files, so nothing finished is done twice. ``results.json`` also pools each
+test point over its training seeds (``points``: tether.study.statistics) and names every cell's
+resolved training config (``run_config``).
 """
 
 from __future__ import annotations
@@ -20,9 +22,14 @@ import math
 from pathlib import Path
 from typing import Any
 
+from learner.algorithms import default_config
 from learner.atomic import write_text_atomically
 from learner.provenance import provenance
+from learner.records import read_records
+from protocol.schema import to_dict
 from tether.study.spec import Cell, Study, TestPoint
+from tether.study.statistics import pooled, versus
+from tether.study.store import paper_numbers
 
 CELLS_DIR = "cells"
 MODELS_DIR = "models"
@@ -107,18 +114,84 @@ def gather(out: Path, study: Study, found: list[Cell]) -> dict[str, Any]:
     """Everything the study directory holds, as results.json lays it out."""
     cells, rows = {}, []
     for cell in found:
-        training = trained(out, cell)
+        training = _with_training_successes(out, cell, trained(out, cell))
         failed = failure(out, cell)
         status = "failed" if failed else "trained" if training else "not run yet"
         cells[cell.name] = {"method": cell.method, "seed": cell.seed, "kind": cell.kind,
                             "training_config": cell.training.config,
                             "training_label": training_label(cell), "status": status,
+                            "run_config": run_config(out, cell),
                             "training": training, "failure": failed}
         for point, experiments, _ in cell.points:
             result = tested(out, cell, point)
             if result is not None:
                 rows.append(_row(cell, point, experiments, training, result))
-    return {"study": study.name, "provenance": provenance(), "cells": cells, "rows": rows}
+    return {"study": study.name, "provenance": provenance(), "cells": cells, "rows": rows,
+            "points": pool_points(rows, published(paper_numbers(out, study)))}
+
+
+def run_config(out: Path, cell: Cell) -> dict[str, Any]:
+    """The config the cell trains with, resolved: its file and overrides, the algorithm's
+    settings with their defaults, learning rates as numbers."""
+    from tether.study.estimate import cell_config  # estimate reads this module's events
+
+    config = cell_config(out, cell)
+    algorithm = default_config(config.policy, config.algorithm)
+    settings = to_dict(algorithm)
+    if hasattr(algorithm, "actor_critic_rates"):
+        settings["learning_rates"] = list(algorithm.actor_critic_rates)
+    return to_dict(config) | {"algorithm": settings}
+
+
+def _with_training_successes(out: Path, cell: Cell,
+                             training: dict[str, Any] | None) -> dict[str, Any] | None:
+    """The training summary with how many training episodes succeeded, counted from the run's
+    records once (then results.json keeps it, for a directory seeded without run dirs)."""
+    records = cell_dir(out, cell) / "run" / "episodes.jsonl"
+    if training is None or "successful_episodes" in training or not records.is_file():
+        return training
+    return training | {"successful_episodes": sum(bool(r["success"])
+                                                  for r in read_records(records.parent))}
+
+
+def published(paper: dict[str, Any]) -> dict[tuple[str, str, str], float]:
+    """The paper's success rates in % by (method, training kind, test point)."""
+    return {(p["method"], p["train"], p["test"]): p["value"] for p in paper.get("success_pct", [])}
+
+
+def pool_points(rows: list[dict[str, Any]],
+                paper: dict[tuple[str, str, str], float]) -> list[dict[str, Any]]:
+    """One entry per model (method and training kind) and test point: each seed's rate, the
+    pooled rate and its interval over seeds and episodes, and the paper's number beside it."""
+    groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
+    for row in rows:
+        groups.setdefault((row["method"], _kind(row), row["point"]), []).append(row)
+    points = []
+    for (method, kind, point), mine in groups.items():
+        mine = sorted(mine, key=lambda r: r["seed"])
+        pool = pooled(tuple((r["successes"], r["episodes"]) for r in mine))
+        value = paper.get((method, kind, point))
+        rates = [r["success_rate"] for r in mine]
+        points.append({
+            **{key: mine[0][key] for key in POINT_KEYS}, "kind": kind,
+            "seeds": [{key: r[key] for key in SEED_KEYS} for r in mine],
+            "success_rate": pool.rate, "ci95_low": pool.low, "ci95_high": pool.high,
+            "seed_spread": max(rates) - min(rates),
+            "paper": value, "minus_paper": None if value is None else pool.rate * 100 - value,
+            "vs_paper": None if value is None else versus(pool.low * 100, pool.high * 100, value),
+        })
+    return points
+
+
+POINT_KEYS = ("method", "train_robots", "train_condition", "train_failures", "training", "point",
+              "experiments", "test_robots", "scenario", "obstacles", "gate_opening_m", "failures")
+"""What a pooled point shares with each of its rows."""
+SEED_KEYS = ("seed", "cell", "successes", "episodes", "success_rate", "ci95_low", "ci95_high")
+"""What a pooled point keeps of each seed's row."""
+
+
+def _kind(row: dict[str, Any]) -> str:
+    return f"{row['train_robots']}r-{row['train_condition']}"
 
 
 def training_label(cell: Cell) -> str:

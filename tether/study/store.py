@@ -63,9 +63,12 @@ def _read(path: Path, key: str) -> str:
 
 
 def _refuse_another_study(out: Path, files: dict[str, str]) -> None:
-    """A directory keeps one study: continuing it with a changed file would mix two."""
+    """A directory keeps one study: continuing it with a changed file would mix two. The
+    paper's numbers and text are not part of the experiment, so a newer copy replaces them."""
     for name, text in files.items():
         path = out / name
+        if name == PAPER_FILE:
+            continue
         if path.is_file() and yaml.safe_load(path.read_text()) != yaml.safe_load(text):
             raise StudyError(f"{out} holds a study whose {name} differs from this one's: "
                              "continue it with the same study file, or choose another --out")

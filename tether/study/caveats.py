@@ -1,0 +1,35 @@
+"""The report's caveats, drawn from the results alone so that none is forgotten: a model whose
+selected checkpoint validated below 90 %, a cell that never once succeeded in training, and a
+test point whose seeds disagree by more than 20 points (one seed would have told another story).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+LOW_VALIDATION = 0.9
+"""A selected checkpoint validating below this is a weak choice of model."""
+SEED_DISAGREEMENT = 0.2
+"""Seeds whose rates at a point lie further apart than this disagree."""
+
+
+def caveats(results: dict[str, Any]) -> list[str]:
+    """One line per caveat, in the order of the cells and the points."""
+    lines = []
+    for name, cell in results["cells"].items():
+        training = cell.get("training") or {}
+        validation = training.get("validation")
+        if validation and validation["success_rate"] < LOW_VALIDATION:
+            lines.append(f"`{name}`: its selected checkpoint ({training['selected_checkpoint']}) "
+                         f"validated at {validation['success_rate'] * 100:.1f} % "
+                         f"({validation['successes']} of {validation['episodes']}), below "
+                         f"{LOW_VALIDATION * 100:g} %.")
+        if training.get("successful_episodes") == 0:
+            lines.append(f"`{name}`: not one of its {training['episodes']} training episodes "
+                         "succeeded.")
+    for point in results.get("points", []):
+        if len(point["seeds"]) > 1 and point["seed_spread"] > SEED_DISAGREEMENT:
+            seeds = ", ".join(f"seed {s['seed']} {s['success_rate'] * 100:.1f} %" for s in point["seeds"])
+            lines.append(f"{point['method'].upper()} {point['kind']} at {point['point']}: its seeds "
+                         f"disagree by {point['seed_spread'] * 100:.1f} points ({seeds}).")
+    return lines

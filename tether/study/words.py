@@ -1,0 +1,28 @@
+"""Training kinds and test points in words, for the report's titles, tables and figures, so a
+reader needs no cell names (``4r-cyl2``) to follow them."""
+
+from __future__ import annotations
+
+from tether.study.spec import KIND_PATTERN, Study, TestPoint
+
+
+def kind_words(study: Study, kind: str) -> str:
+    """``4r-fail50`` → "4 robots, up to 50 % failing"."""
+    match = KIND_PATTERN.match(kind)
+    condition = study.conditions[match["condition"]]
+    scene = {"open": "open arena", "cylinders": _obstacles(condition.obstacles),
+             "gate": "a gate narrowed by the curriculum" if condition.gate_curriculum else "a gate"}
+    failing = f", up to {condition.failures * 100:g} % failing" if condition.failures else ""
+    return f"{match['robots']} robots, {scene[condition.scenario]}{failing}"
+
+
+def point_words(point: TestPoint) -> str:
+    """``4r-gate4`` → "4 robots, a gate 4 m wide"."""
+    scene = {"open": "open arena", "cylinders": _obstacles(point.obstacles),
+             "gate": f"a gate {point.gate_opening_m:g} m wide"}[point.scenario]
+    failing = f", up to {point.failures * 100:g} % failing" if point.failures else ""
+    return f"{point.robots} robots, {scene}{failing}"
+
+
+def _obstacles(count: int) -> str:
+    return f"{count} cylinder obstacle{'s' if count != 1 else ''}"
