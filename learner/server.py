@@ -42,7 +42,7 @@ from protocol.security import secure_server
 from protocol.world import EpisodeSpec, WorldSettings
 
 POLL_MS = 200
-IDLE, DONE = int(EnvStatus.IDLE), int(EnvStatus.DONE)
+DONE = int(EnvStatus.DONE)
 NAME_REUSE_AFTER_S = 0.5
 """A Hello may take over the name of a session silent this long (a process that died and was
 started again: `tether run` waits 1 s first); a live simulator's name is refused, so that two
@@ -74,8 +74,6 @@ class SimSession:
     """What its envs' Steps said so far, for the meaning checks (learner.step_checks)."""
     running: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
     """bool (E,): which envs have an episode (``episodes``, as an array for per-tick checks)."""
-    robots: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
-    """int (E,): the robots of each env's episode, 0 where none runs."""
     returns: np.ndarray = field(default_factory=lambda: np.zeros(0))
     """float (E,): each running episode's return so far (the sum of its ticks' mean rewards)."""
 
@@ -84,8 +82,7 @@ class SimSession:
         """A session with no episode running in any of its ``n_envs`` envs."""
         n_envs = fields["n_envs"]
         return cls(**fields, episodes=[None] * n_envs, track=EnvTrack.of(n_envs),
-                   running=np.zeros(n_envs, bool), robots=np.zeros(n_envs, np.int32),
-                   returns=np.zeros(n_envs))
+                   running=np.zeros(n_envs, bool), returns=np.zeros(n_envs))
 
 
 class LearnerServer:
@@ -225,8 +222,7 @@ class LearnerServer:
             session = self.sessions.get(identity)
             if isinstance(message, Step) and session is not None:
                 session.last_seen = time.monotonic()
-                self._check_step(session, message)
-                self._waiting.append((identity, session, message))
+                self._waiting.append((identity, session, self._check_step(session, message)))
                 return
             self._answer_steps()  # a Hello, Goodbye or Error may change the sessions
             reply = self._handle(identity, message)
@@ -313,9 +309,10 @@ class LearnerServer:
                                     f"a live simulator (pid {known.pid}); give each its own --name")
             self._abort_session(identity, "replaced by a new process of the same name")
 
-    def _check_step(self, session: SimSession, step: Step) -> None:
+    def _check_step(self, session: SimSession, step: Step) -> Step:
         """Refuse a Step out of turn, of the wrong shape or saying what no world does, before
-        anything acts on it; a refused Step leaves the session as it was (its seq is still due)."""
+        anything acts on it; a refused Step leaves the session as it was (its seq is still due).
+        Returns the Step to act on: the one sent, its angles in (-π, π]."""
         if step.seq != session.next_seq:
             raise ProtocolError(
                 "out_of_turn", f"step.seq: expected {session.next_seq}, got {step.seq}", step.seq
@@ -326,9 +323,9 @@ class LearnerServer:
                 f"step.status: simulator declared {session.n_envs} envs, sent {len(step.status)}",
                 step.seq,
             )
-        self._check_layout(session, step)
-        check_step(step, session.track, self.world)
+        checked = check_step(step, session.track, self.world)
         session.next_seq = step.seq + 1
+        return checked
 
     def _conclude_step(self, identity: bytes, session: SimSession, request: ActRequest,
                        actions: np.ndarray):
@@ -349,31 +346,13 @@ class LearnerServer:
             return Goodbye(reason="run complete")
         return Act(seq=step.seq, actions=actions, resets=tuple(resets))
 
-    def _check_layout(self, session: SimSession, step: Step) -> None:
-        """A simulator may only report the episodes this server started, with their robots:
-        checked for all envs at once, then worded env by env where one is wrong."""
-        idle = step.status == IDLE
-        if not ((idle == session.running) | (~idle & (step.robots != session.robots))).any():
-            return
-        for env, status in enumerate(step.status):
-            episode = session.episodes[env]
-            if status == EnvStatus.IDLE:
-                if episode is not None:
-                    raise ProtocolError("bad_field", f"step.status[{env}]: idle mid-episode", step.seq)
-            elif episode is None:
-                raise ProtocolError("bad_field", f"step.status[{env}]: no episode running", step.seq)
-            elif step.robots[env] != episode.spec.robots:
-                raise ProtocolError(
-                    "bad_field",
-                    f"step.robots[{env}]: episode has {episode.spec.robots}, got {step.robots[env]}",
-                    step.seq,
-                )
-
     def _account(self, session: SimSession, step: Step) -> None:
         """Add the tick's mean rewards to each episode and record the episodes that ended.
 
         The rows are those of the running envs, in env order, each with the plan's robots
-        (``_check_layout``): one row-wise mean over them gives each episode's, bit for bit.
+        (step_checks' status_transition and robot_count): one row-wise mean over them gives
+        each episode's, bit for bit. A FIRST's rewards are 0 (first_reward), so the sum is that
+        of the Steps after it.
         """
         if self.director.stopped or not session.running.any():
             return
@@ -431,7 +410,6 @@ class LearnerServer:
         """Start or end the episode of ``env``, keeping the session's per-env arrays in step."""
         session.episodes[env] = episode
         session.running[env] = episode is not None
-        session.robots[env] = 0 if episode is None else episode.spec.robots
         session.returns[env] = 0.0
 
     def _note_refused_client(self) -> None:

@@ -2,13 +2,15 @@
 must mean").
 
 The codec checks a Step's shape: keys, dtypes, lengths, finite floats. A buggy or foreign
-simulator can still send a well-formed Step that no world produces: a tick going backwards, an
-episode running past ``max_ticks``, a success with the cylinder far from the goal, an angle of
-4 rad. Stored, such transitions poison the replay memory for the rest of the run. Each rule
-below is one function over what the learner knows (the episodes it started, the ticks it saw,
-the world settings it sent) and the Step itself; it returns None, or a detail naming the field.
+simulator can still send a well-formed Step that no world produces: an episode the learner never
+started, a tick going backwards, an episode running past ``max_ticks``, a success with the
+cylinder far from the goal, an angle of 270 (degrees). Stored, such transitions poison the
+replay memory for the rest of the run. Each rule below is one function over what the learner
+knows (the episodes it started, the ticks it saw, the world settings it sent) and the Step
+itself; it returns None, or a detail naming the field.
 The first rule broken refuses the whole Step with an ``ImplausibleStep``: a typed ``Error``
-(``bad_episode`` or ``bad_value``), counted by rule, with nothing of the Step stored.
+(``bad_episode`` or ``bad_value``), counted by rule, with nothing of the Step stored. A Step
+that passes comes back with its angles in one form (learner.angles).
 
 The Step handling is a hot path, so every rule is a few numpy operations over the whole batch;
 Python runs per env or per row only to name what a broken rule found.
@@ -23,12 +25,11 @@ from typing import NamedTuple
 
 import numpy as np
 
+from learner.angles import OBS_ANGLES, PI_F32, TWO_PI_F32, signed_step
 from protocol.codec import ProtocolError
 from protocol.messages import EnvStatus, Step
 from protocol.world import ATTACH_RADIUS_M, WHEEL_SPEED_MAX_CM_S, EpisodeSpec, WorldSettings
 
-PI_F32 = float(np.float32(math.pi))
-"""π rounded to float32, which is a little above π: the largest angle a float32 (-π, π] holds."""
 ATTACH_TOLERANCE_M = 0.05
 """How far a live robot may be from the attachment circle, m. The gripper is a Box2D revolute
 joint: measured 0.11 mm at most over 24 episodes of pushing against discs, gate and walls."""
@@ -52,6 +53,10 @@ _MASKS = np.array([[status in group for status in EnvStatus] for group in (
 )])
 """``_MASKS[:, step.status]``: the live, first, stepped and done masks in one look-up."""
 _ENVS = np.arange(2**16)
+_ANGLE_FIELDS = (lambda step: ("obs[:, 1:6:4]", step.obs[:, OBS_ANGLES]),
+                 lambda step: ("robot_pose[:, 2]", step.robot_pose[:, 2]),
+                 lambda step: ("cylinder[:, 2]", step.cylinder[:, 2]))
+"""Where a Step's angles are, in the order of ``Seen.angle_max``: (name in a detail, values)."""
 _FIRST_BYTE, _DONE_BYTE = bytes([EnvStatus.FIRST]), bytes([EnvStatus.DONE])
 
 
@@ -65,9 +70,12 @@ class ImplausibleStep(ProtocolError):
 
 @dataclass
 class EnvTrack:
-    """What the learner saw of one simulator's envs: the last accepted tick of each episode, its
-    goal, its dead robots, and how many its spec lets die."""
+    """What the learner saw of one simulator's envs: which run an episode it started, with how
+    many robots, the last accepted tick of each, its goal, its dead robots, and how many its
+    spec lets die."""
 
+    robots: np.ndarray  # int32 (E,) robots of the episode the learner started; 0: none runs
+    running: np.ndarray  # bool (E,) an episode the learner started runs (robots > 0)
     tick: np.ndarray  # int64 (E,) last accepted tick; NEW right after a reset
     goal: np.ndarray  # float32 (E, 2) the goal sent on FIRST, m
     dead: np.ndarray  # int64 (E,) robots reported dead on the last accepted Step
@@ -80,12 +88,15 @@ class EnvTrack:
     @classmethod
     def of(cls, n_envs: int) -> EnvTrack:
         zeros = np.zeros(n_envs, np.int64)
-        return cls(zeros - 2, np.zeros((n_envs, 2), np.float32), zeros.copy(), zeros.copy())
+        return cls(np.zeros(n_envs, np.int32), np.zeros(n_envs, bool), zeros.copy(),
+                   np.zeros((n_envs, 2), np.float32), zeros.copy(), zeros.copy())
 
     def started(self, spec: EpisodeSpec) -> None:
         """The learner handed out ``spec``: its env's next Step must be its FIRST."""
         self.resets_due += self.tick[spec.env] != NEW
         self.tick[spec.env] = NEW
+        self.robots[spec.env] = spec.robots
+        self.running[spec.env] = True
         # the simulator's own bound (sim_server.layout.draw_failures): 0.29 * 100 means 29
         self.most_dead[spec.env] = math.floor(spec.failure_max_fraction * spec.robots + 1e-9)
 
@@ -106,6 +117,7 @@ class Seen(NamedTuple):
     obs_lo: list[float]  # (31,) smallest value of each observation column ([] with no rows)
     obs_hi: list[float]  # (31,) largest value of each observation column
     quiet: bool  # no terminated, truncated or success flag, and no obstacle or wall listed
+    angle_max: tuple[float, float, float]  # largest |angle| in obs 1 and 5, headings, cylinders
 
 
 def _first(bad: np.ndarray) -> int:
@@ -127,17 +139,35 @@ def _zero(*arrays: np.ndarray) -> bool:
 
 
 def status_transition(s: Seen) -> str | None:
-    """FIRST exactly on the first Step after the learner's reset, and only then."""
-    if not s.track.resets_due and _FIRST_BYTE not in s.status:
+    """An env has rows exactly while an episode the learner started runs there (from its reset
+    to its DONE), and is FIRST exactly on the first Step after that reset."""
+    track = s.track
+    if not track.resets_due and _FIRST_BYTE not in s.status and s.live.tobytes() == track.running.tobytes():
         return None
-    bad = s.live & (s.first != (s.track.tick == NEW))
+    new = track.tick == NEW
+    bad = (s.live != track.running) | (s.live & (s.first != new))
     if not bad.any():
         return None
     env = _first(bad)
+    status = _name(s.step.status[env])
+    if not track.running[env]:
+        return (f"step.status[{env}]: {status} where the learner runs no episode (none started, "
+                f"or it ended with DONE and no reset since)")
+    if new[env]:
+        return f"step.status[{env}]: {status} where the reset episode's FIRST is due"
     if s.first[env]:
-        return (f"step.status[{env}]: FIRST mid-episode (last tick {s.track.tick[env]}) without "
+        return (f"step.status[{env}]: FIRST mid-episode (last tick {track.tick[env]}) without "
                 f"a reset from the learner")
-    return f"step.status[{env}]: {_name(s.step.status[env])} where the reset episode's FIRST is due"
+    return f"step.status[{env}]: IDLE mid-episode (last tick {track.tick[env]}), without a DONE"
+
+
+def robot_count(s: Seen) -> str | None:
+    """Each env's robots are those of the episode the learner started there."""
+    if s.step.robots.tobytes() == s.track.robots.tobytes():
+        return None
+    env = _first(s.step.robots != s.track.robots)
+    return (f"step.robots[{env}]: the learner started this episode with {s.track.robots[env]} "
+            f"robots, got {s.step.robots[env]}")
 
 
 def tick_sequence(s: Seen) -> str | None:
@@ -150,17 +180,17 @@ def tick_sequence(s: Seen) -> str | None:
 
 
 def max_ticks(s: Seen) -> str | None:
-    """The simulator ends the episode (DONE) at tick ``max_ticks`` at the latest, and truncates
-    it there and only there."""
+    """The simulator ends the episode (DONE) at tick ``max_ticks``, and truncates it there and
+    only there. (No tick comes past it: the Step at ``max_ticks`` is DONE, and tick_sequence
+    has made each tick the last one + 1.)"""
     tick, limit = s.step.tick, s.world.max_ticks
     if s.quiet and max(tick.tolist(), default=0) < limit:
         return None
-    bad = s.live & ((tick > limit) | (~s.done & (tick >= limit))
-                    | (s.step.truncated & (tick != limit)))
+    bad = s.live & ((~s.done & (tick == limit)) | (s.step.truncated & (tick != limit)))
     if not bad.any():
         return None
     env = _first(bad)
-    if s.step.truncated[env] and tick[env] < limit:
+    if s.step.truncated[env] and tick[env] != limit:
         return f"step.truncated[{env}]: at tick {tick[env]}, before world.max_ticks {limit}"
     return (f"step.tick[{env}]: {_name(s.step.status[env])} at tick {tick[env]}; the episode ends "
             f"(DONE) at world.max_ticks {limit}")
@@ -193,16 +223,28 @@ def layout_on_first_only(s: Seen) -> str | None:
             f"{s.step.wall_counts[env]} walls on a {_name(s.step.status[env])} Step (FIRST only)")
 
 
+def first_reward(s: Seen) -> str | None:
+    """FIRST is the initial state: no tick has been stepped, so no reward earned (every row 0)."""
+    if _FIRST_BYTE not in s.status:
+        return None
+    bad = s.first[s.env_of_row] & (s.step.reward != 0.0)
+    if not bad.any():
+        return None
+    row = _first(bad)
+    return (f"step.reward[{row}]: {s.step.reward[row]:.4g} on FIRST (env {s.env_of_row[row]}), "
+            f"which has no tick to reward: FIRST's reward is 0")
+
+
 def angles(s: Seen) -> str | None:
-    """Every angle in (-π, π]: obs 1 and 5, the robots' headings, the cylinder's angle."""
-    candidates = (("robot_pose[:, 2]", s.step.robot_pose[:, 2]), ("cylinder[:, 2]", s.step.cylinder[:, 2]))
-    if s.obs_lo and (min(s.obs_lo[1], s.obs_lo[5]) < -PI_F32 or max(s.obs_hi[1], s.obs_hi[5]) > PI_F32):
-        candidates = (("obs[:, 1:6:4]", s.step.obs[:, 1:6:4]),)
-    for name, values in candidates:
-        if len(values) and np.abs(values).max() > PI_F32:
-            worst = float(values.flat[np.abs(values).argmax()])
-            return f"step.{name}: angle {worst:.4g} rad is outside (-π, π]"
-    return None
+    """Every angle (obs 1 and 5, the robots' headings, the cylinders' angles) within ±2π:
+    signed (-π, π] and unsigned [0, 2π) radians are both taken (learner.angles); beyond is
+    most likely degrees."""
+    if max(s.angle_max) <= TWO_PI_F32:
+        return None
+    name, values = _ANGLE_FIELDS[int(np.argmax(s.angle_max))](s.step)
+    worst = float(values.flat[np.abs(values).argmax()])
+    return (f"step.{name}: angle {worst:.4g} is beyond ±2π, so not radians (degrees?); angles are "
+            f"rad, signed in (-π, π] or unsigned in [0, 2π)")
 
 
 def proximity(s: Seen) -> str | None:
@@ -323,10 +365,12 @@ Rule = Callable[[Seen], "str | None"]
 RULES: tuple[tuple[str, str, Rule], ...] = tuple(
     (rule.__name__, code, rule) for code, rule in (
         ("bad_episode", status_transition),
+        ("bad_episode", robot_count),
         ("bad_episode", tick_sequence),
         ("bad_episode", max_ticks),
         ("bad_episode", outcome_flags),
         ("bad_episode", layout_on_first_only),
+        ("bad_episode", first_reward),
         ("bad_value", angles),
         ("bad_value", proximity),
         ("bad_value", distances),
@@ -342,23 +386,27 @@ RULES: tuple[tuple[str, str, Rule], ...] = tuple(
 values, then what needs both (a goal moved in its field is goal_fixed, before it trips geometry)."""
 
 
-def check_step(step: Step, track: EnvTrack, world: WorldSettings) -> None:
-    """Refuse ``step`` (``ImplausibleStep``) if it breaks a rule; else record it in ``track``.
+def check_step(step: Step, track: EnvTrack, world: WorldSettings) -> Step:
+    """Refuse ``step`` (``ImplausibleStep``) if it breaks a rule; else record it in ``track``
+    and return it with its angles in (-π, π] (itself when they are already: no copy).
 
-    The caller has checked that the Step's envs and robot counts are those of the episodes it
-    started (an env has an episode exactly when it is not IDLE).
+    The caller has checked that the Step has the session's number of envs.
     """
     status, robots, alive = step.status, step.robots, step.alive
     live, first, stepped, done = _MASKS[:, status]
     env_of_row = np.repeat(_ENVS[: len(status)], robots)
     dead = None if _zero(~alive) else np.bincount(env_of_row[~alive], minlength=len(status))
     lo = hi = []
+    obs_angle = 0.0
     if len(step.obs):
         lo, hi = step.obs.min(axis=0).tolist(), step.obs.max(axis=0).tolist()
+        obs_angle = max(-lo[1], hi[1], -lo[5], hi[5])
     quiet = _zero(step.terminated, step.truncated, step.success, step.obstacle_counts,
                   step.wall_counts)
+    angle_max = (obs_angle, float(np.abs(step.robot_pose[:, 2]).max(initial=0.0)),
+                 float(np.abs(step.cylinder[:, 2]).max(initial=0.0)))
     seen = Seen(step, track, world, live, first, stepped, done, status.tobytes(), env_of_row,
-                dead, lo, hi, quiet)
+                dead, lo, hi, quiet, angle_max)
     for rule, code, check in RULES:
         detail = check(seen)
         if detail is not None:
@@ -372,3 +420,7 @@ def check_step(step: Step, track: EnvTrack, world: WorldSettings) -> None:
         track.dead[:] = dead
     elif track.dead.any():
         track.dead[:] = 0
+    if _DONE_BYTE in seen.status:
+        track.robots[done] = 0
+        track.running[done] = False
+    return signed_step(step) if max(angle_max) > PI_F32 else step

@@ -486,7 +486,7 @@ def wrong_for_learner(view: LearnerView) -> st.SearchStrategy[BadMessage]:
         steps(seq=seqs.filter(lambda s: s != seq)).map(_refused("out_of_turn", "wrong seq", True)),
         steps(seq=st.just(seq), envs=st.integers(1, 6).filter(lambda n: n != view.n_envs)).map(
             _refused("bad_field", "wrong number of envs", True)),
-        _layout_mistakes(view).map(_refused("bad_field", "episodes the learner did not start", True)),
+        _layout_mistakes(view).map(_refused("bad_episode", "episodes the learner did not start", True)),
     )
 
 

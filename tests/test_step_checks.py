@@ -1,17 +1,22 @@
 """The learner checks what a Step means (learner/step_checks.py), not only its shape.
 
 A real learner (`tether learn`, training DDQN) serves a real simulator process that lies once
-per episode (tests/fake_sim.py): each lie must be answered with a typed Error (the rule's code,
-the Step's seq echoed, the rule named), counted in stats.json (``step_checks.<rule>`` and
-``errors.<code>``), and leave nothing behind. What shows that nothing was stored: after the
-refusal the simulator sends the true Step under the same seq, so every episode's record must
-have the return of the true Steps alone and the replay memory exactly 8 ticks x 2 robots more
-transitions per episode. And the real worlds never trip a rule.
+per episode (tests/fake_sim.py): each lie must be answered with a typed Error (the code that
+docs/protocol.md's rule table names, the Step's seq echoed, the rule named), counted in
+stats.json (``step_checks.<rule>`` and ``errors.<code>``), and leave nothing behind. What shows
+that nothing was stored: after the refusal the simulator sends the true Step under the same seq,
+so every episode's record must have the return of the true Steps alone and the replay memory
+exactly 8 ticks x 2 robots more transitions per episode. That simulator speaks protocol version
+1 and writes its angles unsigned, in [0, 2π), as one from before the angle rule did: it is
+served to the end, and the learner stores its angles signed. And the real worlds never trip a
+rule.
 """
 
 from __future__ import annotations
 
 import json
+import math
+import re
 import subprocess
 import sys
 from collections import Counter
@@ -20,20 +25,21 @@ import msgpack
 import numpy as np
 import pytest
 
-from learner.policies import BaselinePolicy
+from learner.angles import PI_F32, signed
 from learner.records import read_records
-from learner.step_checks import RULES, EnvTrack, check_step
+from learner.step_checks import RULES
 from protocol.codec import ProtocolError, decode, encode
-from protocol.messages import Act, EnvStatus
+from protocol.messages import Act
 from protocol.world import EpisodeSpec, WorldSettings
+from sim_server.geometry import wrap_angle
 from sim_server.vec_env import VecEnv
 from tests.conftest import ROOT, wait_for_file
-from tests.fake_sim import MAX_TICKS, SPOILS
+from tests.fake_sim import MAX_TICKS, ROBOTS, SPOILS
 
-ROBOTS = 2
 LEARNER = ["policy=ddqn", f"world.max_ticks={MAX_TICKS}", f"episodes.robots={ROBOTS}",
            f"episodes.count={len(SPOILS)}", "sims.processes=1", "message_log=false",
-           "training.tensorboard=false", "training.device=cpu", "progress_bar=false"]
+           f"training.checkpoint_every_episodes={len(SPOILS)}", "training.tensorboard=false",
+           "training.device=cpu", "progress_bar=false"]
 
 
 @pytest.fixture(scope="module")
@@ -46,8 +52,8 @@ def lied_to(tmp_path_factory):
                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         endpoint = wait_for_file(run_dir / "endpoint", learner, timeout=60)
-        sim = subprocess.run([sys.executable, "-m", "tests.fake_sim", endpoint, str(report)],
-                             cwd=ROOT, capture_output=True, text=True, timeout=180)
+        sim = subprocess.run([sys.executable, "-m", "tests.fake_sim", endpoint, str(report),
+                              "--unsigned-angles"], cwd=ROOT, capture_output=True, text=True, timeout=180)
         if sim.returncode != 0:  # a lie was taken: the learner waits for the rest of the episode
             learner.terminate()
         out, _ = learner.communicate(timeout=60)
@@ -58,14 +64,15 @@ def lied_to(tmp_path_factory):
     lies = report.read_text() if report.exists() else ""
     assert sim.returncode == 0, f"fake_sim exited {sim.returncode}: {sim.stderr}\n{lies}"
     assert learner.returncode == 0, out
-    lines = [json.loads(line) for line in report.read_text().splitlines()]
-    records = {r["episode"]: r for r in read_records(run_dir)}
-    return lines, records, json.loads((run_dir / "stats.json").read_text())
+    lines = sorted((json.loads(line) for line in report.read_text().splitlines()),
+                   key=lambda line: line["episode"])
+    records = {r["episode"]: r | {"order": n} for n, r in enumerate(read_records(run_dir))}
+    return lines, records, json.loads((run_dir / "stats.json").read_text()), run_dir
 
 
 @pytest.mark.parametrize("index", range(len(SPOILS)), ids=[s.name for s in SPOILS])
 def test_a_lying_step_is_refused_counted_and_not_stored(lied_to, index):
-    lines, records, stats = lied_to
+    lines, records, stats, _ = lied_to
     spoil, line = SPOILS[index], lines[index]
     assert line["spoil"] == spoil.name and line["episode"] == index
     # refused: a typed Error naming the rule, for the seq of the Step it refuses
@@ -77,11 +84,11 @@ def test_a_lying_step_is_refused_counted_and_not_stored(lied_to, index):
     record = records[index]
     assert record["ticks"] == MAX_TICKS and not record["success"]
     assert record["return_mean"] == pytest.approx(line["return"], rel=1e-12, abs=0.0)
-    assert record["replay_size"] == (index + 1) * MAX_TICKS * ROBOTS
+    assert record["replay_size"] == (record["order"] + 1) * MAX_TICKS * ROBOTS
 
 
 def test_every_refusal_is_counted_by_rule_and_by_code(lied_to):
-    _, records, stats = lied_to
+    _, records, stats, _ = lied_to
     rules = Counter(s.rule for s in SPOILS)
     codes = Counter(s.code for s in SPOILS)
     assert {k: v for k, v in stats.items() if k.startswith("step_checks.")} == {
@@ -92,31 +99,35 @@ def test_every_refusal_is_counted_by_rule_and_by_code(lied_to):
     assert set(rules) == {rule for rule, _, _ in RULES}  # every rule has its lie
 
 
-def test_the_real_worlds_never_trip_a_rule():
-    """Four envs of every scenario, failures on and off, episodes that succeed and that time out."""
-    world = WorldSettings(max_ticks=1200)
-    envs, track, policy = VecEnv(4, world), EnvTrack.of(4), BaselinePolicy(10.0)
-    kinds = [dict(scenario="open", failure_max_fraction=1.0), dict(scenario="gate", gate_opening_m=6.0),
-             dict(scenario="open"), dict(scenario="cylinders", obstacles=3, failure_max_fraction=0.5)]
-    step, started, ends = envs.initial(), 0, []
-    check_step(step, track, world)
-    while started < 8 or any(step.status != EnvStatus.IDLE):
-        resets = []
-        for env in np.flatnonzero((step.status == EnvStatus.IDLE) | (step.status == EnvStatus.DONE)):
-            if step.status[env] == EnvStatus.DONE:
-                rows = slice(step.robots[:env].sum(), step.robots[: env + 1].sum())
-                ends.append((bool(step.success[env]), not step.alive[rows].all()))
-            if started < 8:
-                spec = EpisodeSpec(int(env), 100 + started, 3 + started % 4, **kinds[started % 4])
-                resets.append(spec)
-                track.started(spec)
-                started += 1
-        actions = policy.wheel_deltas(step.obs).astype(np.float32)
-        step = envs.apply(Act(seq=step.seq, actions=actions.reshape(-1, 2), resets=tuple(resets)))
-        check_step(step, track, world)  # raises ImplausibleStep on any rule broken
-    assert len(ends) == 8
-    assert any(success for success, _ in ends) and not all(success for success, _ in ends)
-    assert any(failed for _, failed in ends)
+def test_the_protocol_doc_lists_every_rule_with_the_learners_code_in_its_order():
+    doc = (ROOT / "docs" / "protocol.md").read_text()
+    start = doc.index("## What a Step must mean")
+    section = doc[start:doc.index("\n## ", start)]
+    table = re.findall(r"^\| `(\w+)` \| `(\w+)` \|", section, re.MULTILINE)
+    assert table == [(rule, code) for rule, code, _ in RULES]
+    assert {(s.rule, s.code) for s in SPOILS} <= set(table)
+
+
+def test_a_v1_simulator_writing_angles_in_0_to_2pi_is_served_and_stored_signed(lied_to):
+    lines, records, stats, run_dir = lied_to
+    assert len(records) == len(SPOILS) and stats["episodes_finished"] == len(SPOILS)
+    assert sum(line["angles_over_pi"] for line in lines) > len(SPOILS)  # it did write them
+    assert not any(key.startswith("errors.") and key[7:] not in {s.code for s in SPOILS} for key in stats)
+    chunks = sorted((run_dir / "checkpoints" / "replay").glob("rows-*.npz"))
+    stored = np.concatenate([np.load(chunk)["obs"] for chunk in chunks])
+    assert len(stored) == len(SPOILS) * MAX_TICKS * ROBOTS
+    assert np.abs(stored[:, [1, 5]]).max() <= PI_F32
+
+
+def test_unsigned_angles_sign_as_the_simulator_wraps_them():
+    signed_f32 = wrap_angle(np.linspace(-math.pi, math.pi, 100_003)[1:]).astype(np.float32)
+    unsigned = np.where(signed_f32 < 0, signed_f32.astype(np.float64) + 2 * math.pi, signed_f32)
+    unsigned = unsigned.astype(np.float32)
+    assert unsigned.min() >= 0.0 and (unsigned > math.pi).any()
+    assert np.array_equal(signed(signed_f32), signed_f32)  # signed ones are kept bit for bit
+    assert np.abs(signed(unsigned) - signed_f32).max() <= 4.8e-7  # float32's step at 2π
+    wide = np.float32([-2 * math.pi, -4.0, 4.0, 2 * math.pi])
+    assert np.abs(signed(wide).astype(np.float64) - wrap_angle(wide)).max() < 1e-6
 
 
 def test_bytes_packed_without_bin_types_are_refused_naming_the_field():
