@@ -25,6 +25,7 @@ import numpy as np
 import torch
 
 from learner.dqn import DQN, DQNConfig
+from learner.ensemble import CheckpointEnsemble
 from learner.replay import Batch
 from learner.spaces import ActionSpace
 from learner.td3 import DDPG_SETTINGS, TD3, TD3Config
@@ -42,6 +43,9 @@ class Algorithm(Protocol):
     """Maps ``act``'s output to wheel-speed changes and tells the replay its action layout."""
     learn_steps: int
     """Learning steps (``update`` calls) so far."""
+    greedy: CheckpointEnsemble
+    """The network greedy actions come from (the Q network or the actor) and its remembered
+    copies: all an export keeps (learner.export)."""
 
     def act(self, obs_raw: np.ndarray, explore: bool) -> np.ndarray:
         """(B, 31) raw observations -> one action per robot (exploring when asked)."""

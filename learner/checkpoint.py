@@ -22,6 +22,14 @@ if TYPE_CHECKING:
     import torch
 
 
+ONNX_SUFFIX = ".onnx"
+"""A model file with this suffix is an ONNX policy export (learner.onnx_export), not a checkpoint."""
+
+
+def is_onnx(path: str | Path) -> bool:
+    return Path(path).suffix.lower() == ONNX_SUFFIX
+
+
 class CheckpointError(RuntimeError):
     """A checkpoint that is missing or cannot be read; the message names the file."""
 

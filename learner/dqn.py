@@ -93,7 +93,7 @@ class DQN:
         self.averaged_target = CheckpointEnsemble(self.q_target, config.target_average,
                                                   key="older_targets")
         self.polyak_pair = (list(self.q_target.parameters()), list(self.q.parameters()))
-        self.greedy_q = CheckpointEnsemble(self.q, config.greedy_ensemble)
+        self.greedy = CheckpointEnsemble(self.q, config.greedy_ensemble)
         self.optimizer = adam(self.q.parameters(), config.learning_rate)
         self.scale = TorchObservationScaler(device)
         self.rng = np.random.default_rng(act_seed)
@@ -109,7 +109,7 @@ class DQN:
         greedy actions come from the checkpoint ensemble (``greedy_ensemble``)."""
         obs = torch.from_numpy(scale_observations(obs_raw)).to(self.device)
         with torch.no_grad():  # forward, not __call__: no hooks here
-            q = self.q.forward(obs) if explore else self.greedy_q.forward(obs)
+            q = self.q.forward(obs) if explore else self.greedy.forward(obs)
             actions = q.argmax(dim=1).cpu().numpy()
         if explore:
             random_actions = self.rng.integers(0, self.space.n, size=len(actions))
@@ -183,7 +183,7 @@ class DQN:
 
     def checkpoint_saved(self) -> None:
         """Remember the network of the model checkpoint just written, for greedy actions."""
-        self.greedy_q.remember()
+        self.greedy.remember()
 
     def state_dict(self) -> dict[str, Any]:
         """Networks, optimiser, learning steps and the acting rng: an exact resume point."""
@@ -193,7 +193,7 @@ class DQN:
             "optimizer": self.optimizer.state_dict(),
             "learn_steps": self.learn_steps,
             "rng": self.rng.bit_generator.state,
-        } | self.greedy_q.state_entry() | self.averaged_target.state_entry()
+        } | self.greedy.state_entry() | self.averaged_target.state_entry()
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.q.load_state_dict(state["q"])
@@ -201,5 +201,5 @@ class DQN:
         self.optimizer.load_state_dict(state["optimizer"])
         self.learn_steps = int(state["learn_steps"])
         self.rng.bit_generator.state = state["rng"]
-        self.greedy_q.load_state_entry(state)
+        self.greedy.load_state_entry(state)
         self.averaged_target.load_state_entry(state)

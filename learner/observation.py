@@ -38,7 +38,8 @@ OBS_SCALE = np.array(
     dtype=np.float32,
 )
 """Divisor of each of the 31 observation values (table above)."""
-_INV_SCALE = (1.0 / OBS_SCALE).astype(np.float32)
+OBS_INV_SCALE = (1.0 / OBS_SCALE).astype(np.float32)
+"""What each value is multiplied by: the networks see ``obs * OBS_INV_SCALE``."""
 
 
 def scale_observations(obs: np.ndarray) -> np.ndarray:
@@ -46,14 +47,14 @@ def scale_observations(obs: np.ndarray) -> np.ndarray:
     obs = np.asarray(obs)
     if obs.ndim != 2 or obs.shape[1] != OBS_SIZE:
         raise ValueError(f"expected observations of shape (B, {OBS_SIZE}), got {obs.shape}")
-    return obs.astype(np.float32) * _INV_SCALE
+    return obs.astype(np.float32) * OBS_INV_SCALE
 
 
 class TorchObservationScaler:
     """The same scaling for tensors already on ``device`` (replay batches in ``update``)."""
 
     def __init__(self, device: torch.device) -> None:
-        self._inv_scale = torch.as_tensor(_INV_SCALE, device=device)
+        self._inv_scale = torch.as_tensor(OBS_INV_SCALE, device=device)
 
     def __call__(self, obs: torch.Tensor) -> torch.Tensor:
         return obs * self._inv_scale

@@ -13,6 +13,7 @@ from pathlib import Path
 from urllib.parse import urlsplit
 
 from learner.atomic import write_text_atomically
+from learner.checkpoint import is_onnx
 from learner.config import ExperimentConfig, dump_config
 from learner.controller import Controller, GreedyPolicy, PolicyController
 from learner.director import Director
@@ -42,6 +43,10 @@ def make_controller(config: ExperimentConfig) -> Controller:
         return PolicyController(BaselinePolicy(config.action_max_cm_s))
     if config.policy == "random" and config.checkpoint is None:
         return PolicyController(RandomPolicy(config.action_max_cm_s, seed=config.seed))
+    if config.checkpoint is not None and is_onnx(config.checkpoint):
+        from learner.onnx_policy import OnnxPolicy
+
+        return PolicyController(OnnxPolicy(config.checkpoint, config.training.torch_threads))
     import torch
 
     from learner.algorithms import make_algorithm

@@ -109,7 +109,7 @@ class TD3:
         self.actor_target = copy.deepcopy(self.actor)
         self.critics_target = copy.deepcopy(self.critics)
         self.actor_average = copy.deepcopy(self.actor) if config.actor_average_tau > 0 else None
-        self.greedy_actor = CheckpointEnsemble(
+        self.greedy = CheckpointEnsemble(
             self.actor if self.actor_average is None else self.actor_average, config.greedy_ensemble)
         self.critic_parameters = list(self.critics.parameters())
         self.polyak_pairs = [(list(target.parameters()), list(online.parameters())) for target, online
@@ -133,7 +133,7 @@ class TD3:
         exploring."""
         obs = torch.from_numpy(scale_observations(obs_raw)).to(self.device)
         with torch.no_grad():  # forward, not __call__: no hooks here (as DQN.act)
-            actions = (self.actor if explore else self.greedy_actor).forward(obs).cpu().numpy()
+            actions = (self.actor if explore else self.greedy).forward(obs).cpu().numpy()
         if explore:
             noise = self.rng.normal(0.0, self.config.exploration_noise, actions.shape)
             actions = np.clip(actions + noise, -1.0, 1.0).astype(np.float32)
@@ -198,7 +198,7 @@ class TD3:
 
     def checkpoint_saved(self) -> None:
         """Remember the greedy actor of the model checkpoint just written (``greedy_ensemble``)."""
-        self.greedy_actor.remember()
+        self.greedy.remember()
 
     def state_dict(self) -> dict[str, Any]:
         """Networks, optimisers, learning steps and both noise generators: an exact resume."""
@@ -213,7 +213,7 @@ class TD3:
             "learn_steps": self.learn_steps,
             "rng": self.rng.bit_generator.state,
             "noise_generator": self.noise_generator.get_state(),
-        } | averaged | self.greedy_actor.state_entry()
+        } | averaged | self.greedy.state_entry()
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.actor.load_state_dict(state["actor"])
@@ -227,4 +227,4 @@ class TD3:
         self.learn_steps = int(state["learn_steps"])
         self.rng.bit_generator.state = state["rng"]
         self.noise_generator.set_state(state["noise_generator"])
-        self.greedy_actor.load_state_entry(state)
+        self.greedy.load_state_entry(state)

@@ -15,9 +15,10 @@ from typing import Any
 
 import numpy as np
 
-from learner.algorithms import Algorithm, Device, make_algorithm
-from learner.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from learner.algorithms import Algorithm, Device
+from learner.checkpoint import load_checkpoint, save_checkpoint
 from learner.controller import ActRequest, on_acting_rows, status_mask
+from learner.export import algorithm_of, is_export, load_export
 from learner.n_step import NStepReturns, Transitions
 from learner.progress_reward import goal_distance, progress_rewards
 from learner.provenance import provenance
@@ -196,14 +197,13 @@ class TrainingController:
 
 
 def load_trained(path: str | Path, device: Device = "auto") -> Algorithm:
-    """The algorithm saved by ``TrainingController.save``, ready to act as it did then."""
+    """The algorithm saved by ``TrainingController.save`` (or exported from it by
+    learner.export), ready to act greedily as it did then."""
+    path = Path(path)
     payload = load_checkpoint(path)
-    try:
-        name = payload["algorithm_name"]
-        settings = payload["config"]["algorithm"]
-        seed = payload["config"]["seed"]
-    except (KeyError, TypeError):
-        raise CheckpointError(f"{path}: not a tether training checkpoint") from None
-    algorithm = make_algorithm(name, settings, seed, device)
-    algorithm.load_state_dict(payload["algorithm"])
+    algorithm = algorithm_of(path, payload, device)
+    if is_export(payload):
+        load_export(path, payload, algorithm)
+    else:
+        algorithm.load_state_dict(payload["algorithm"])
     return algorithm

@@ -31,7 +31,7 @@ def small(name: str, **settings):
 
 def greedy_source(algo) -> torch.nn.Module:
     """The network whose copies the ensemble keeps: the Q network, or the (averaged) actor."""
-    return algo.q if hasattr(algo, "q") else algo.greedy_actor.network
+    return algo.q if hasattr(algo, "q") else algo.greedy.network
 
 
 def perturb(network: torch.nn.Module, seed: int) -> None:

@@ -185,8 +185,8 @@ def test_the_averaged_actor_is_a_running_mean_then_an_exponential_one_and_acts_g
 
 def test_without_an_average_the_online_actor_acts_greedily_and_nothing_more_is_saved():
     algo = make_algorithm("td3", {}, seed=0, device="cpu")
-    assert algo.actor_average is None and algo.greedy_actor.network is algo.actor
-    assert not algo.greedy_actor.members  # no checkpoint ensemble either (greedy_ensemble 1)
+    assert algo.actor_average is None and algo.greedy.network is algo.actor
+    assert not algo.greedy.members  # no checkpoint ensemble either (greedy_ensemble 1)
     assert "actor_average" not in algo.state_dict()
     with pytest.raises(ValueError, match="actor_average_tau must be in"):
         TD3Config(actor_average_tau=1.5)

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from learner.atomic import StorageError, write_text_atomically
+from learner.checkpoint import is_onnx
 from learner.config import ConfigError, ExperimentConfig, load_config, parse_yaml, resumed_config
 from learner.run_dir import CONFIG_FILE, MESSAGE_LOG_FILE, new_run_dir
 from protocol.log import MessageLogError
@@ -109,8 +110,10 @@ def _parser() -> argparse.ArgumentParser:
 
     evaluate = commands.add_parser("eval", help="run a policy on seeded test episodes, print JSON")
     evaluate.add_argument("--config", help="YAML config to start from (default: built-in)")
-    evaluate.add_argument("--policy", choices=["baseline", "random"], default="baseline")
-    evaluate.add_argument("--checkpoint", help="act greedily with a trained checkpoint instead")
+    evaluate.add_argument("--policy", type=_policy, default="baseline",
+                          help="baseline, random, or onnx:FILE (an ONNX export, on onnxruntime)")
+    evaluate.add_argument("--checkpoint", help="act greedily with a trained checkpoint (or its "
+                                               "export) instead")
     evaluate.add_argument("--seed-stream", choices=["test", "validation"], default="test",
                           help="test: the 500 fixed test worlds; validation: model selection")
     evaluate.add_argument("--episodes", type=_count, default=100)
@@ -133,6 +136,14 @@ def _parser() -> argparse.ArgumentParser:
                           help="with --record: log only the first K episodes (the same seeds, so "
                                "the same episodes) instead of all")
     evaluate.set_defaults(func=_cmd_eval)
+
+    export = commands.add_parser("export", help="keep only what a trained model needs to act "
+                                 "greedily: a small .pt for tether eval, or an ONNX graph")
+    export.add_argument("model", type=Path, help="a training checkpoint (for onnx, an export too)")
+    export.add_argument("--out", type=Path, required=True, help="the file to write (M.pt, M.onnx)")
+    export.add_argument("--format", choices=["torch", "onnx"], default=None,
+                        help="default: onnx for an --out ending in .onnx, else torch")
+    export.set_defaults(func=_cmd_export)
 
     select = commands.add_parser("select", help="pick a run's best checkpoint on validation seeds")
     select.add_argument("run_dir", type=Path)
@@ -217,6 +228,13 @@ def _at_least(convert: type, minimum: float, noun: str):
 
 
 _count = _at_least(int, 1, "a whole number")
+
+
+def _policy(text: str) -> str:
+    """An argparse type: a fixed policy's name, or onnx:FILE."""
+    if text in ("baseline", "random") or (text.startswith("onnx:") and len(text) > len("onnx:")):
+        return text
+    raise argparse.ArgumentTypeError(f"expected baseline, random or onnx:FILE, got {text!r}")
 _seconds = _at_least(float, 0.0, "seconds")
 
 
@@ -334,10 +352,15 @@ def _cmd_eval(args: argparse.Namespace) -> int:
 
     if args.record_episodes is not None and args.record is None:
         raise UsageError("--record-episodes K needs --record DIR, where the log goes")
+    policy, _, onnx_file = args.policy.partition(":")
+    if onnx_file and args.checkpoint:
+        raise UsageError("--policy onnx:FILE and --checkpoint each name the model: give one")
+    if onnx_file and not is_onnx(onnx_file):
+        raise UsageError(f"--policy onnx:{onnx_file}: expected a .onnx file")
     overrides = {
-        "policy": args.policy,
+        "policy": "baseline" if onnx_file else policy,
         "seed": args.seed,
-        "checkpoint": args.checkpoint,
+        "checkpoint": onnx_file or args.checkpoint,
         "episodes.count": args.episodes,
         "episodes.robots": args.robots,
         "episodes.scenario": args.scenario,
@@ -364,8 +387,8 @@ def _cmd_eval(args: argparse.Namespace) -> int:
             raise FileExistsError(f"{args.record / MESSAGE_LOG_FILE} exists; choose another --record")
         if args.run_dir is not None and args.record.resolve() == args.run_dir.resolve():
             raise UsageError("--record DIR must differ from the evaluation's --run-dir")
-    if args.checkpoint:
-        check_checkpoint(Path(args.checkpoint))
+    if overrides["checkpoint"]:
+        check_checkpoint(Path(overrides["checkpoint"]))
     run_dir = args.run_dir or new_run_dir(Path(config.runs_dir), "eval")
     if recorded == args.episodes:  # every episode: the evaluation itself keeps the log
         summary = evaluate(overrides, args.config, run_dir, log_dir=args.record)
@@ -383,6 +406,29 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         print(f"tether eval: message log of {recorded} episode{'s' * (recorded > 1)} in {summary['log']} "
               f"(tether replay render {summary['log']} --episode 0 --out episode.gif)",
               file=sys.stderr)
+    return 0
+
+
+def _cmd_export(args: argparse.Namespace) -> int:
+    from learner.checkpoint import CheckpointError
+
+    onnx = (args.format or ("onnx" if is_onnx(args.out) else "torch")) == "onnx"
+    if onnx != is_onnx(args.out):
+        raise UsageError(f"--out {args.out}: an ONNX export ends in .onnx, and only it does")
+    if args.out.resolve() == args.model.resolve():
+        raise UsageError("--out must differ from the model it exports")
+    try:
+        if onnx:
+            from learner.onnx_export import export_onnx_file
+
+            export_onnx_file(args.model, args.out)
+        else:
+            from learner.export import export_model
+
+            export_model(args.model, args.out)
+    except CheckpointError as err:
+        raise ConfigError(str(err)) from None
+    print(f"tether export: wrote {args.out} ({args.out.stat().st_size / 1024:.0f} KiB)")
     return 0
 
 

@@ -85,11 +85,16 @@ def same_outcomes(recorded: Path, full: Path) -> bool:
 
 
 def check_checkpoint(path: Path) -> None:
-    """Refuse a checkpoint the learner could not load, before any process starts."""
-    from learner.checkpoint import CheckpointError, load_checkpoint
+    """Refuse a model file the learner could not load, before any process starts."""
+    from learner.checkpoint import CheckpointError, is_onnx, load_checkpoint
 
     try:
-        load_checkpoint(path)
+        if is_onnx(path):
+            from learner.onnx_policy import OnnxPolicy
+
+            OnnxPolicy(path)
+        else:
+            load_checkpoint(path)
     except CheckpointError as err:
         raise ConfigError(f"--checkpoint {err}") from None
 
