@@ -14,6 +14,8 @@ from pathlib import Path
 import pytest
 import yaml
 
+from learner.checkpoint import load_checkpoint
+from learner.export import is_export
 from tests.conftest import ROOT, marked_processes, tether
 from tether.study.engine import Unit, reserved_cpus, time_left_s
 from tether.study.results import wilson_interval
@@ -26,37 +28,39 @@ PAPER_KINDS = ("4r-open", "8r-open", "4r-fail50", "8r-fail50", "4r-cyl2", "4r-ga
 STUDY_DEADLINE_S = 600.0
 
 
-def test_the_paper_study_lists_24_cells_and_every_test_point():
+def test_the_paper_study_lists_24_cells_on_three_seeds_and_every_test_point():
     listing = tether("study", "configs/studies/paper.yaml", "--dry-run").stdout.splitlines()
     trained = [line.split(":")[0] for line in listing if ": train " in line]
-    assert sorted(trained) == sorted(f"{m}-{k}" for m in METHODS for k in PAPER_KINDS)
+    assert sorted(trained) == sorted(f"{m}-{k}-s{seed}" for m in METHODS for k in PAPER_KINDS
+                                     for seed in (0, 1, 2))
     tests = [line for line in listing if line.startswith("    test ")]
-    # Per method: 4r-open 10 points, 8r-open 8, each fail50 cell 4, 4r-cyl2 2, 4r-gate 1.
-    assert len(tests) == 4 * (10 + 8 + 4 + 4 + 2 + 1)
-    assert listing[-1].startswith("24 training cells, 116 test points, 58,000 test episodes")
+    # Per method and seed: 4r-open 10 points, 8r-open 8, each fail50 cell 4, 4r-cyl2 2, 4r-gate 1.
+    assert len(tests) == 3 * 4 * (10 + 8 + 4 + 4 + 2 + 1)
+    assert listing[-1].startswith("72 training cells, 348 test points, 174,000 test episodes")
 
 
 def test_shared_cells_and_points_are_trained_and_tested_once():
     study, _ = load_study(ROOT / "configs/studies/paper.yaml")
     found = {c.name: c for c in cells(study)}
-    assert len(found) == 24
-    points = {p.name: (asked, record) for p, asked, record in found["ddqn-4r-open"].points}
+    assert len(found) == 24 * 3
+    points = {p.name: (asked, record) for p, asked, record in found["ddqn-4r-open-s1"].points}
     assert points["4r-open"] == (("scalability", "resilience"), 0)
     assert points["4r-cyl4"] == (("obstacles", "trajectories_cyl4"), 16)
     assert set(points) == {"2r-open", "4r-open", "6r-open", "8r-open", "10r-open", "4r-open-fail25",
                            "4r-open-fail50", "4r-open-fail75", "4r-cyl2", "4r-cyl4"}
-    gate = found["td3-4r-gate"]
+    gate = found["td3-4r-gate-s2"]
+    assert gate.seed == 2 and gate.overrides["seed"] == 2
     assert gate.overrides["episodes.gate_curriculum.enabled"] is True
-    assert gate.overrides["episodes.gate_curriculum.every_episodes"] == 25
+    assert gate.overrides["episodes.gate_curriculum.every_episodes"] == 15
     assert [p.name for p, _, _ in gate.points] == ["4r-gate4"]
-    assert [c.name for c in matching(list(found.values()), ["ddqn-*", "*-gate"])] == [
-        "dqn-4r-gate", *(f"ddqn-{k}" for k in PAPER_KINDS), "ddpg-4r-gate", "td3-4r-gate"]
+    assert [c.name for c in matching(list(found.values()), ["ddqn-*-s0", "*-gate-s0"])] == [
+        "dqn-4r-gate-s0", *(f"ddqn-{k}-s0" for k in PAPER_KINDS), "ddpg-4r-gate-s0", "td3-4r-gate-s0"]
 
 
 def test_a_training_unit_reserves_its_processes_and_a_test_one_cpu():
     """A test's learner and simulator take strict turns, so two tests share a 2-core machine."""
     study, _ = load_study(ROOT / "configs/studies/paper.yaml")
-    cell = next(c for c in cells(study) if c.name == "td3-4r-open")
+    cell = next(c for c in cells(study) if c.name == "td3-4r-open-s0")
     two_sims = cell.overrides | {"sims.processes": 2}
     assert reserved_cpus(ROOT, Unit(cell)) == 2  # the learner and its one simulator
     assert reserved_cpus(ROOT, Unit(replace(cell, overrides=two_sims))) == 3
@@ -137,7 +141,7 @@ def test_a_killed_study_continues_without_training_a_cell_twice(tmp_path):
     assert len(results["rows"]) == 6 and {c["status"] for c in results["cells"].values()} == {"trained"}
     row = next(r for r in results["rows"] if r["cell"] == "ddqn-2r-open" and r["point"] == "2r-cyl1")
     assert row["episodes"] == 4 and row["ci95_low"] <= row["success_rate"] <= row["ci95_high"]
-    assert (out / "models" / "ddqn-2r-fail50.pt").is_file()
+    assert is_export(load_checkpoint(out / "models" / "ddqn-2r-fail50.pt"))  # not the checkpoint
     point = json.loads((out / "cells/ddqn-2r-open/tests/2r-cyl1.json").read_text())
     assert point["log_matches_test"] is True and (out / point["log"]).is_file()
     assert point["provenance"]["code"]["commit"]

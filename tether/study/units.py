@@ -3,7 +3,8 @@
 A unit is what a researcher would run by hand, and the engine only places units:
 
 - ``train``: `tether run` of the cell (or `--resume` of the run it left), `tether select` on
-  validation seeds, the chosen model copied to ``models/CELL.pt``;
+  validation seeds, the chosen model's export (learner.export: what greedy acting needs) in
+  ``models/CELL.pt``;
 - ``test``: `tether eval` of that model at one test point on the fixed test seeds, and, where
   an experiment draws trajectories, the first episodes again with message logs (the same seeds,
   so the same episodes: the unit checks that they end the same way);
@@ -24,7 +25,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from learner.atomic import StorageError, write_atomically
+from learner.atomic import StorageError
+from learner.checkpoint import CheckpointError
 from learner.config import ConfigError
 from learner.provenance import provenance
 from learner.records import read_events, read_records
@@ -65,9 +67,11 @@ def train(out: Path, study: Study, cell: Cell) -> dict[str, Any]:
             run_experiment(str(out / cell.training.config), cell.overrides, run_dir)
     selection = study.selection
     choice = select_best(run_dir, selection.episodes, selection.every, selection.last)
+    from learner.export import export_model  # torch: a train unit's alone
+
     model = model_path(out, cell)
     model.parent.mkdir(parents=True, exist_ok=True)
-    write_atomically(model, lambda f: f.write((run_dir / BEST_FILE).read_bytes()))
+    export_model(run_dir / BEST_FILE, model)  # the full checkpoint stays in the run directory
     records = read_records(run_dir)
     summary = {
         "episodes": len(records),
@@ -171,7 +175,7 @@ def main(argv: list[str] | None = None) -> int:
             if point.name == args.point:
                 (record if args.unit == "record" else test)(args.out, study, cell, point, kept)
                 return 0
-    except (LaunchError, ConfigError, StorageError, OSError) as err:
+    except (LaunchError, ConfigError, StorageError, CheckpointError, OSError) as err:
         print(f"tether study: {' '.join(sys.argv[2:] if argv is None else argv[1:])}: {err}",
               flush=True)  # the line the study reports for a failed unit
         return 1
