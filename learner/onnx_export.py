@@ -1,8 +1,10 @@
 """The greedy policy as one ONNX graph, to act outside tether (a robot, a C++ controller).
 
 The graph is the learner's whole greedy step, from the raw observations a simulator sends to
-the wheel-speed changes it applies: the fixed observation scaling, the greedy network and its
-checkpoint ensemble's mean, then the argmax (DQN, DDQN) or the actor's output, mapped to cm/s.
+the wheel-speed changes it applies: the angles brought into (-π, π] as the learner does
+(learner.angles: a controller may write them signed or in [0, 2π)), the fixed observation
+scaling, the greedy network and its checkpoint ensemble's mean, then the argmax (DQN, DDQN) or
+the actor's output, mapped to cm/s.
 
     input   observations      float32 (robots, 31)  raw values, the layout of docs/protocol.md
     output  action            int64 (robots,)       DQN/DDQN: the discrete action, 0 … 8
@@ -15,6 +17,7 @@ checkpoint ensemble's mean, then the argmax (DQN, DDQN) or the actor's output, m
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +25,7 @@ import numpy as np
 import torch
 
 from learner.algorithms import Algorithm
+from learner.angles import OBS_ANGLES, PI_F32
 from learner.atomic import write_atomically
 from learner.observation import OBS_INV_SCALE
 from learner.spaces import DiscreteWheelActions
@@ -40,6 +44,9 @@ class GreedyGraph(torch.nn.Module):
         ensemble = algorithm.greedy
         self.networks = torch.nn.ModuleList([ensemble.network, *ensemble.members])
         self.register_buffer("inv_scale", torch.from_numpy(OBS_INV_SCALE))
+        is_angle = torch.zeros(OBS_SIZE, dtype=torch.bool)
+        is_angle[OBS_ANGLES] = True
+        self.register_buffer("is_angle", is_angle)
         self.discrete = isinstance(algorithm.space, DiscreteWheelActions)
         if self.discrete:
             table = algorithm.space.to_wheel_deltas(np.arange(algorithm.space.n))
@@ -48,7 +55,9 @@ class GreedyGraph(torch.nn.Module):
             self.scale_cm_s = float(algorithm.space.scale_cm_s)
 
     def forward(self, observations: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        x = observations * self.inv_scale
+        turns = ((self.is_angle & (observations > PI_F32)).float()
+                 - (self.is_angle & (observations < -PI_F32)).float())
+        x = (observations - 2.0 * math.pi * turns) * self.inv_scale
         out = torch.stack([network(x) for network in self.networks]).mean(dim=0)
         if self.discrete:
             action = out.argmax(dim=1)

@@ -14,6 +14,7 @@ import pytest
 import torch
 
 from learner.algorithms import make_algorithm
+from learner.angles import OBS_ANGLES
 from learner.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from learner.export import export_model
 from learner.onnx_export import export_onnx_file
@@ -104,6 +105,14 @@ def test_the_onnx_graph_takes_the_torch_models_actions(name, tmp_path, simulator
         assert np.abs(actions - expected).max() <= CONTINUOUS_TOLERANCE
     assert np.abs(wheels - algorithm.space.to_wheel_deltas(expected)).max() <= CONTINUOUS_TOLERANCE
     assert session.run(None, {"observations": obs[:1]})[1].shape == (1, 2)  # any team size
+    unsigned = obs.copy()  # the same directions in [0, 2π), as some controllers write them
+    unsigned[:, OBS_ANGLES] %= np.float32(2 * np.pi)
+    assert (unsigned[:, OBS_ANGLES] > np.pi).any()
+    same, _ = session.run(None, {"observations": unsigned})
+    if name == "dqn":
+        assert np.array_equal(same, actions)
+    else:
+        assert np.abs(same - actions).max() <= 10 * CONTINUOUS_TOLERANCE
     assert metadata["algorithm_name"] == name
     assert json.loads(session.get_modelmeta().custom_metadata_map["algorithm_name"]) == name
 
