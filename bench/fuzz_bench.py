@@ -5,7 +5,7 @@
 
 Sends hypothesis-generated bad messages (tests/fuzz_strategies.py, the strategies of
 tests/test_fuzz.py), 95 % to a running `tether learn` (from a session without episodes and from
-two peers that never said Hello) and 5 % to a running `python -m sim_server` (in its handshake
+two peers that never said Hello) and 5 % to a running `tether sim` (in its handshake
 and mid-episode), plus frames over the codec's size limit and one over the transport's. Every
 answer must be a typed Error with the expected code and echoed seq. Prints, per receiver, the
 messages sent, the typed errors received, wrong answers, hangs and crashes (all 0 when it

@@ -94,7 +94,7 @@ def start_simulator(run_dir: Path, cpus: frozenset[int] | None) -> subprocess.Po
     endpoint_file = run_dir / ENDPOINT_FILE
     while not endpoint_file.exists():
         time.sleep(0.05)
-    simulator = subprocess.Popen([sys.executable, "-m", "sim_server", "--endpoint",
+    simulator = subprocess.Popen([sys.executable, "-m", "tether", "sim", "--endpoint",
                                   endpoint_file.read_text().strip(), "--envs", "1"],
                                  stdout=subprocess.DEVNULL)
     if cpus:

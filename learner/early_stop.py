@@ -1,9 +1,11 @@
 """Early stop: validate each checkpoint as it is written, and end the run at the target.
 
-A checkpoint is validated greedily on the validation seeds through `tether.evaluate.validate`,
-the code `tether select` uses: a separate evaluation (its own learner and simulator processes,
-its own seeds) while this learner waits, so the training run's own draws are untouched and a
-run stops at the same checkpoint every time its training is the same. Once a checkpoint reaches
+A checkpoint is validated greedily on the validation seeds by the ``validate`` that whoever
+starts the learner hands in (`tether learn` hands `tether.evaluate.early_stop_rate`, the code
+`tether select` uses: a separate evaluation with its own learner and simulator processes and
+its own seeds), so the learner knows nothing of how evaluations are launched. The learner waits
+meanwhile, so the training run's own draws are untouched and a run stops at the same checkpoint
+every time its training is the same. Once a checkpoint reaches
 ``training.stop_when.validation_success`` the director stops: the episodes in flight are
 dropped, the simulators are told Goodbye, and the run ends with that checkpoint's resume point
 as its last (docs/training.md, Stopping early).
@@ -12,41 +14,39 @@ as its last (docs/training.md, Stopping early).
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from learner.config import ExperimentConfig
 from learner.director import Director
 from learner.records import EventWriter, read_records
 
-VALIDATION_SIMS = 2
-"""Simulator processes of a validation: the training run's own wait idle meanwhile, so the
-validation may have the cores they leave."""
+Validator = Callable[[Path, ExperimentConfig, int], float]
+"""(checkpoint, the config it was trained with, validation episodes) -> greedy success rate."""
 
 
 class EarlyStop:
     """Validates the checkpoints of one training run and stops its director at the target."""
 
     def __init__(self, config: ExperimentConfig, run_dir: Path, director: Director,
-                 events: EventWriter) -> None:
+                 events: EventWriter, validate: Validator) -> None:
         assert config.training.stop_when is not None
         self.rule = config.training.stop_when
         self.config = config
         self.run_dir = run_dir
         self.director = director
         self.events = events
+        self.validate = validate
 
     def checkpoint_written(self, model: Path, since: int) -> None:
         """Validate checkpoint ``model``, written ``since`` episodes after the one before, if
         its training episodes qualify it; stop the director if it reaches the target."""
-        from tether.evaluate import validate  # starts processes: only a run that stops early
-
         recent = read_records(self.run_dir)[-since:]
         training = sum(bool(r["success"]) for r in recent) / max(1, len(recent))
         if training < self.rule.training_success:
             return
         began = time.monotonic()
-        rate = validate(model, self.config, self.rule.validation_episodes,
-                        **{"sims.processes": VALIDATION_SIMS})["success_rate"]
+        rate = self.validate(model, self.config, self.rule.validation_episodes)
         episodes = self.director.finished
         self.events.write("validated", episodes=episodes, model=model.name, success_rate=rate,
                           validation_episodes=self.rule.validation_episodes,

@@ -17,7 +17,7 @@ from learner.checkpoint import is_onnx
 from learner.config import ExperimentConfig, dump_config
 from learner.controller import Controller, GreedyPolicy, PolicyController
 from learner.director import Director
-from learner.early_stop import EarlyStop
+from learner.early_stop import EarlyStop, Validator
 from learner.metrics import ProgressSink, Sinks, TensorBoardSink
 from learner.policies import BaselinePolicy, RandomPolicy
 from learner.provenance import provenance
@@ -69,9 +69,11 @@ def make_controller(config: ExperimentConfig) -> Controller:
     )
 
 
-def learn(config: ExperimentConfig, run_dir: Path, *, resume: bool = False) -> dict:
+def learn(config: ExperimentConfig, run_dir: Path, *, resume: bool = False,
+          validate: Validator | None = None) -> dict:
     """Serve simulators until the plan is complete; returns the run's summary. With ``resume``
-    the run continues from its last resume point (learner.resume)."""
+    the run continues from its last resume point (learner.resume). A run with
+    ``training.stop_when`` validates its checkpoints with ``validate`` (learner.early_stop)."""
     if not resume:
         prepare_run_dir(run_dir)
     write_text_atomically(run_dir / CONFIG_FILE, dump_config(config))
@@ -93,7 +95,7 @@ def learn(config: ExperimentConfig, run_dir: Path, *, resume: bool = False) -> d
         checkpointer = RunCheckpointer(run_dir, every=config.training.checkpoint_every_episodes,
                                        trainer=trainer, director=director, stats=stats,
                                        journal=journal, events=events,
-                                       early_stop=_early_stop(config, run_dir, director, events))
+                                       early_stop=_early_stop(config, run_dir, director, events, validate))
     first = 0
     if resume:
         from learner.resume import resume_run
@@ -131,11 +133,13 @@ def learn(config: ExperimentConfig, run_dir: Path, *, resume: bool = False) -> d
     return summary
 
 
-def _early_stop(config: ExperimentConfig, run_dir: Path, director: Director,
-                events: EventWriter) -> EarlyStop | None:
+def _early_stop(config: ExperimentConfig, run_dir: Path, director: Director, events: EventWriter,
+                validate: Validator | None) -> EarlyStop | None:
     if config.training.stop_when is None:
         return None
-    return EarlyStop(config, run_dir, director, events)
+    if validate is None:
+        raise ValueError("training.stop_when: learn() was given no validate to judge checkpoints by")
+    return EarlyStop(config, run_dir, director, events, validate)
 
 
 def _sinks(config: ExperimentConfig, run_dir: Path, controller: Controller, first: int) -> Sinks:

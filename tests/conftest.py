@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ast
 import os
 import subprocess
 import sys
@@ -11,6 +12,24 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def imported_names(source: str) -> set[str]:
+    """Every absolute module ``source`` imports and every name it imports from one (``a.b`` for
+    ``from a import b``), wherever the import stands (a function's lazy import too), with
+    ``importlib.import_module("...")`` and ``__import__("...")``."""
+    names: set[str] = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            names.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names.update([node.module, *(f"{node.module}.{alias.name}" for alias in node.names)])
+        elif (isinstance(node, ast.Call) and node.args and isinstance(node.args[0], ast.Constant)
+              and isinstance(node.args[0].value, str)
+              and getattr(node.func, "attr", getattr(node.func, "id", None)) in ("import_module",
+                                                                                   "__import__")):
+            names.add(node.args[0].value)
+    return names
 
 
 def tether(*args: str, timeout: float = 120.0, check: bool = True) -> subprocess.CompletedProcess:

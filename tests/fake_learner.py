@@ -18,7 +18,7 @@ WAIT_MS = 20_000
 
 
 class FakeLearner:
-    """One ROUTER on a random loopback port and a `python -m sim_server` connected to it."""
+    """One ROUTER on a random loopback port and a `tether sim` connected to it."""
 
     def __init__(self, *sim_args: str) -> None:
         self.context = zmq.Context.instance()
@@ -26,7 +26,7 @@ class FakeLearner:
         self.port = self.router.bind_to_random_port("tcp://127.0.0.1")
         self.identity = b""
         self.sim = subprocess.Popen(
-            [sys.executable, "-m", "sim_server", "--endpoint", f"tcp://127.0.0.1:{self.port}",
+            [sys.executable, "-m", "tether", "sim", "--endpoint", f"tcp://127.0.0.1:{self.port}",
              "--reply-timeout", "10", *sim_args],
             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 

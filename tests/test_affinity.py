@@ -31,7 +31,7 @@ def learner_pid(run_dir: Path) -> int:
             argv = (entry / "cmdline").read_bytes().split(b"\0")
         except OSError:
             continue
-        if b"learner" in argv and str(run_dir).encode() in argv:
+        if b"learn" in argv and str(run_dir).encode() in argv:
             return int(entry.name)
     raise AssertionError(f"no learner process for {run_dir}")
 

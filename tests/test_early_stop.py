@@ -59,11 +59,9 @@ def test_validating_leaves_the_training_bit_for_bit_as_without(tmp_path):
                            for name in ("plain", "validated")))
 
 
-def _early_stop(tmp_path, successes: list[bool], monkeypatch, rate: float, **rule):
+def _early_stop(tmp_path, successes: list[bool], rate: float, **rule):
     """An EarlyStop over a run directory holding these training records, whose validation
     (faked: no processes) answers ``rate``."""
-    import tether.evaluate
-
     run_dir = tmp_path / "run"
     run_dir.mkdir()
     (run_dir / "episodes.jsonl").write_text(
@@ -73,15 +71,15 @@ def _early_stop(tmp_path, successes: list[bool], monkeypatch, rate: float, **rul
     for _ in successes:
         director.episode_finished(director.next_episode(0)[0])
     calls = []
-    monkeypatch.setattr(tether.evaluate, "validate",
-                        lambda *args, **settings: calls.append(args) or {"success_rate": rate})
     events = EventWriter(run_dir)
-    return EarlyStop(config, run_dir, director, events), director, calls, events
+    stop = EarlyStop(config, run_dir, director, events,
+                     validate=lambda *args: calls.append(args) or rate)
+    return stop, director, calls, events
 
 
-def test_only_checkpoints_after_enough_training_successes_are_validated(tmp_path, monkeypatch):
+def test_only_checkpoints_after_enough_training_successes_are_validated(tmp_path):
     stop, director, calls, events = _early_stop(
-        tmp_path, [True] * 4 + [False, True, False, False], monkeypatch, rate=1.0,
+        tmp_path, [True] * 4 + [False, True, False, False], rate=1.0,
         validation_success=0.9, training_success=0.5)
     stop.checkpoint_written(tmp_path / "run" / "episode-00008.pt", since=4)  # 1 of the last 4
     assert not calls and not director.stopped
@@ -91,8 +89,8 @@ def test_only_checkpoints_after_enough_training_successes_are_validated(tmp_path
     assert [e["event"] for e in read_events(tmp_path / "run")] == ["validated", "stopped_early"]
 
 
-def test_a_checkpoint_below_the_target_trains_on(tmp_path, monkeypatch):
-    stop, director, calls, events = _early_stop(tmp_path, [True] * 4, monkeypatch, rate=0.85,
+def test_a_checkpoint_below_the_target_trains_on(tmp_path):
+    stop, director, calls, events = _early_stop(tmp_path, [True] * 4, rate=0.85,
                                                 validation_success=0.9, validation_episodes=7)
     stop.checkpoint_written(tmp_path / "run" / "episode-00004.pt", since=4)
     assert calls[0][2] == 7 and not director.stopped and not director.complete

@@ -1,4 +1,4 @@
-"""tether.envs gives what a real `python -m sim_server` process sends over the wire.
+"""tether.envs gives what a real `tether sim` process sends over the wire.
 
 A fake learner (tests/fake_learner.py: a bare ROUTER) hands the simulator process the world
 settings and episode specs that the vector env runs, and each tick the wheel changes that the

@@ -140,7 +140,7 @@ def test_a_fuzzed_training_run_ends_bit_for_bit_as_one_without(learner_process, 
     sent = fuzz_learner([busy], 60)
     assert isinstance(busy.ask(Goodbye(reason="fuzzed")), Goodbye)
 
-    sim = _start(["sim_server", "--endpoint", endpoint, "--envs", "1", "--name", "sim-0"])
+    sim = _start(["tether", "sim", "--endpoint", endpoint, "--envs", "1", "--name", "sim-0"])
     _wait_for_first_record(run_dir, sim)  # from here on, the fuzzing and the training overlap
     idle = Peer(endpoint, LearnerView(said_hello=True, n_envs=3))
     assert isinstance(idle.ask(Hello(sim_name="fuzz-idle", n_envs=3, pid=2)), Welcome)

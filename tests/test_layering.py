@@ -1,5 +1,9 @@
 """The layering of README's 'How it fits together': protocol knows no Box2D or torch, the simulator no torch,
-the learner no Box2D. A simulator process that imported torch would start seconds slower."""
+the learner no Box2D. A simulator process that imported torch would start seconds slower.
+
+And no import goes up: `tether/` orchestrates the learner and the simulators, so they never import it
+(the early stop's validation is handed to the learner by `tether learn`, learner.early_stop), and the
+wire imports neither side. A simulator-only install therefore runs whatever `tether` adds on top."""
 
 from __future__ import annotations
 
@@ -8,7 +12,7 @@ import sys
 
 import pytest
 
-from tests.conftest import ROOT
+from tests.conftest import ROOT, imported_names
 
 
 @pytest.mark.parametrize(("modules", "forbidden"), [
@@ -22,3 +26,28 @@ def test_packages_import_only_their_own_world(modules, forbidden):
     result = subprocess.run([sys.executable, "-c", probe], cwd=ROOT, capture_output=True,
                             text=True, timeout=60, check=True)
     assert result.stdout.strip() == "[]"
+
+
+def upward_imports(package: str, above: tuple[str, ...]) -> list[str]:
+    """``file: module`` for each import of a package in ``above`` by a module of ``package``."""
+    return [f"{path.relative_to(ROOT)}: {name}"
+            for path in sorted((ROOT / package).rglob("*.py"))
+            for name in sorted(imported_names(path.read_text(encoding="utf-8")))
+            if name.split(".")[0] in above]
+
+
+@pytest.mark.parametrize(("package", "above"), [
+    ("protocol", ("sim_server", "learner", "tether")),
+    ("sim_server", ("tether",)),
+    ("learner", ("tether",)),
+])
+def test_no_package_imports_the_layers_above_it(package, above):
+    assert upward_imports(package, above) == []
+
+
+def test_the_import_scan_sees_lazy_and_dynamic_imports():
+    source = ("import os\nfrom tether import cli\n\ndef later():\n    from tether.evaluate import validate\n"
+              "    import importlib\n    importlib.import_module('tether.launch')\n"
+              "    from . import sibling\n")
+    assert imported_names(source) == {"os", "tether", "tether.cli", "tether.evaluate",
+                                      "tether.evaluate.validate", "importlib", "tether.launch"}

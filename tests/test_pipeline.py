@@ -247,7 +247,7 @@ def test_two_simulators_started_without_names_share_the_run(learner_process):
     default names are unique, so two default simulators do not keep replacing each other."""
     process, endpoint, run_dir = learner_process(
         "episodes.count=2", "episodes.robots=2", "world.max_ticks=30", "sims.processes=2")
-    sims = [subprocess.Popen([sys.executable, "-m", "sim_server", "--endpoint", endpoint],
+    sims = [subprocess.Popen([sys.executable, "-m", "tether", "sim", "--endpoint", endpoint],
                              cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
             for _ in range(2)]
     try:
@@ -368,7 +368,7 @@ def test_interrupting_the_launcher_stops_the_whole_run(tmp_path, how):
 def test_a_simulator_killed_mid_episode_costs_only_its_unfinished_episode(learner_process):
     process, endpoint, run_dir = learner_process(
         "episodes.count=3", "episodes.robots=2", "idle_timeout_s=1", "sims.processes=2")
-    sims = [subprocess.Popen([sys.executable, "-m", "sim_server", "--endpoint", endpoint,
+    sims = [subprocess.Popen([sys.executable, "-m", "tether", "sim", "--endpoint", endpoint,
                               "--name", name], cwd=ROOT, stdout=subprocess.DEVNULL,
                              stderr=subprocess.DEVNULL) for name in ("doomed", "steady")]
     try:

@@ -29,7 +29,7 @@ WAIT_MS = 30_000
 
 
 def _sim(endpoint: str, name: str, *options: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "sim_server", "--endpoint", endpoint, "--envs", "1",
+    return subprocess.Popen([sys.executable, "-m", "tether", "sim", "--endpoint", endpoint, "--envs", "1",
                              "--name", name, *options], cwd=ROOT, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
 

@@ -201,7 +201,7 @@ def test_a_resumed_learner_takes_its_old_port_and_the_simulator_rejoins_on_its_o
                                 "--config", "configs/ddqn.yaml", *TINY], cwd=ROOT,
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     endpoint = wait_for_file(run_dir / "endpoint", learner)
-    sim = subprocess.Popen([sys.executable, "-m", "sim_server", "--endpoint", endpoint,
+    sim = subprocess.Popen([sys.executable, "-m", "tether", "sim", "--endpoint", endpoint,
                             "--rejoin", "60"], cwd=ROOT, stdout=subprocess.PIPE,
                            stderr=subprocess.STDOUT, text=True)
     try:
@@ -231,7 +231,7 @@ def test_a_run_resumed_after_its_last_episode_tells_the_rejoining_simulator_it_i
                                cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         endpoint = wait_for_file(run_dir / "endpoint", learner, timeout=120)
-        sim = subprocess.run([sys.executable, "-m", "sim_server", "--endpoint", endpoint,
+        sim = subprocess.run([sys.executable, "-m", "tether", "sim", "--endpoint", endpoint,
                               "--rejoin", "60"], cwd=ROOT, capture_output=True, text=True,
                              timeout=120)
         output, _ = learner.communicate(timeout=120)

@@ -48,7 +48,7 @@ def test_a_second_live_simulator_of_the_same_name_is_refused(learner_process):
     # (stepping idle) however long the second takes to start: no race with a finished run.
     process, endpoint, run_dir = learner_process(
         "episodes.count=1", "episodes.robots=2", "world.max_ticks=600", "sims.processes=2")
-    sims = [subprocess.Popen([sys.executable, "-m", "sim_server", "--endpoint", endpoint,
+    sims = [subprocess.Popen([sys.executable, "-m", "tether", "sim", "--endpoint", endpoint,
                               "--name", "twin"], cwd=ROOT, stdout=subprocess.DEVNULL,
                              stderr=subprocess.PIPE, text=True)]
     try:
@@ -57,7 +57,7 @@ def test_a_second_live_simulator_of_the_same_name_is_refused(learner_process):
                         check=False, timeout=60)
         assert second.returncode == 2
         assert "'twin' is the name of a live simulator" in second.stderr
-        sims.append(subprocess.Popen([sys.executable, "-m", "sim_server", "--endpoint", endpoint,
+        sims.append(subprocess.Popen([sys.executable, "-m", "tether", "sim", "--endpoint", endpoint,
                                       "--name", "other"], cwd=ROOT, stdout=subprocess.DEVNULL,
                                      stderr=subprocess.PIPE, text=True))
         for sim in sims:  # served on, undisturbed, to the end of the run

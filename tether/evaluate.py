@@ -38,6 +38,9 @@ BEST_FILE = "best.pt"
 SELECTION_FILE = "selection.json"
 EVAL_FILE = "eval.json"
 """What `tether eval` printed, kept in its run directory."""
+EARLY_STOP_SIMS = 2
+"""Simulator processes of an early stop's validation: the training run's own wait idle
+meanwhile, so the validation may have the cores they leave."""
 
 
 def evaluate(overrides: dict[str, Any], config_path: str | None = None,
@@ -127,6 +130,12 @@ def validate(checkpoint: Path, trained: ExperimentConfig, episodes: int,
     trained on; ``settings`` as for ``evaluate_checkpoint`` (how many simulators, ...)."""
     return evaluate_checkpoint(checkpoint, trained.world, trained_episodes(trained), episodes,
                                "validation", **settings)
+
+
+def early_stop_rate(checkpoint: Path, trained: ExperimentConfig, episodes: int) -> float:
+    """The validation success rate of ``checkpoint``, for the early stop of the run that trains
+    it (learner.early_stop): `tether learn` hands it to the learner."""
+    return validate(checkpoint, trained, episodes, **{"sims.processes": EARLY_STOP_SIMS})["success_rate"]
 
 
 def trained_episodes(trained: ExperimentConfig) -> dict[str, Any]:

@@ -64,7 +64,7 @@ def run_experiment(
 
 def launch(learner_args: list[str], run_dir: Path, sims: SimulatorPlan,
            cpus: Placement | None = None, *, reply_timeout_s: float | None = None) -> None:
-    """Run one learner (``python -m learner`` + args) and its simulators to the end, each
+    """Run one learner (`tether learn` + args) and its simulators to the end, each
     pinned to its share of ``cpus`` when given; the simulators wait ``reply_timeout_s`` for
     an answer (their own default when None)."""
     children: dict[str, subprocess.Popen] = {}
@@ -72,13 +72,13 @@ def launch(learner_args: list[str], run_dir: Path, sims: SimulatorPlan,
     try:
         endpoint_file = run_dir / ENDPOINT_FILE
         stale = _identity(endpoint_file)  # a resumed run's old file, until the learner replaces it
-        children["learner"] = _start([sys.executable, "-m", "learner", *learner_args],
+        children["learner"] = _start([sys.executable, "-m", "tether", "learn", *learner_args],
                                      cpus and cpus.learner)
         endpoint = _wait_for_endpoint(run_dir, children["learner"], stale, started)
 
         def start_sim(name: str) -> subprocess.Popen:
             waits = [] if reply_timeout_s is None else ["--reply-timeout", str(reply_timeout_s)]
-            return _start([sys.executable, "-m", "sim_server", "--endpoint", endpoint,
+            return _start([sys.executable, "-m", "tether", "sim", "--endpoint", endpoint,
                            "--envs", str(sims.envs), "--name", name, *waits], cpus and cpus.sims)
 
         for k in range(sims.processes):
