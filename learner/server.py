@@ -24,7 +24,7 @@ from learner.controller import ActRequest, Controller
 from learner.director import Director
 from learner.metrics import Sinks
 from learner.records import EpisodeRecord, EventWriter
-from learner.step_checks import EnvTrack, ImplausibleStep, check_step
+from learner.step_checks import EnvTrack, ImplausibleStep, check_step, check_turn
 from protocol.codec import TRANSPORT_LIMIT_BYTES, ProtocolError, decode, encode
 from protocol.log import MessageLogWriter
 from protocol.messages import (
@@ -267,7 +267,7 @@ class LearnerServer:
         now = time.monotonic()
         session = self.sessions.get(identity)
         if isinstance(message, Hello):
-            version = _agreed_version(message)
+            version = agreed_version(message)
             if session is not None:
                 self._abort_session(identity, "said Hello again")
             self._take_over_name(message, now)
@@ -313,16 +313,7 @@ class LearnerServer:
         """Refuse a Step out of turn, of the wrong shape or saying what no world does, before
         anything acts on it; a refused Step leaves the session as it was (its seq is still due).
         Returns the Step to act on: the one sent, its angles in (-π, π]."""
-        if step.seq != session.next_seq:
-            raise ProtocolError(
-                "out_of_turn", f"step.seq: expected {session.next_seq}, got {step.seq}", step.seq
-            )
-        if len(step.status) != session.n_envs:
-            raise ProtocolError(
-                "bad_field",
-                f"step.status: simulator declared {session.n_envs} envs, sent {len(step.status)}",
-                step.seq,
-            )
+        check_turn(step, session.next_seq, session.n_envs)
         checked = check_step(step, session.track, self.world)
         session.next_seq = step.seq + 1
         return checked
@@ -443,9 +434,10 @@ class LearnerServer:
             self._abort_session(identity, f"silent for {self.idle_timeout_s:.0f} s, dropped")
 
 
-def _agreed_version(hello: Hello) -> int:
+def agreed_version(hello: Hello) -> int:
     """The highest protocol version both sides speak (a version-1 simulator announces none:
-    it is served version 1)."""
+    it is served version 1); ``version`` when they share none. Public for `tether
+    conformance`, which negotiates as the learner does."""
     common = set(hello.versions) & set(PROTOCOL_VERSIONS)
     if not common:
         raise ProtocolError("version", f"hello.versions: {list(hello.versions)} has none of the "

@@ -10,7 +10,9 @@ knows (the episodes it started, the ticks it saw, the world settings it sent) an
 itself; it returns None, or a detail naming the field.
 The first rule broken refuses the whole Step with an ``ImplausibleStep``: a typed ``Error``
 (``bad_episode`` or ``bad_value``), counted by rule, with nothing of the Step stored. A Step
-that passes comes back with its angles in one form (learner.angles).
+that passes comes back with its angles in one form (learner.angles). ``check_every_rule`` gives
+every rule's verdict instead, for `tether conformance`, which reports each rule a simulator
+breaks: one table, so the kit and the learner cannot disagree.
 
 The Step handling is a hot path, so every rule is a few numpy operations over the whole batch;
 Python runs per env or per row only to name what a broken rule found.
@@ -386,12 +388,46 @@ RULES: tuple[tuple[str, str, Rule], ...] = tuple(
 values, then what needs both (a goal moved in its field is goal_fixed, before it trips geometry)."""
 
 
+def check_turn(step: Step, next_seq: int, n_envs: int) -> None:
+    """Refuse a Step out of turn (not the ``next_seq`` due: ``out_of_turn``) or with other
+    envs than its Hello's ``n_envs`` (``bad_field``): the session's checks, before the rules."""
+    if step.seq != next_seq:
+        raise ProtocolError("out_of_turn", f"step.seq: expected {next_seq}, got {step.seq}", step.seq)
+    if len(step.status) != n_envs:
+        raise ProtocolError(
+            "bad_field", f"step.status: simulator declared {n_envs} envs, sent {len(step.status)}",
+            step.seq)
+
+
 def check_step(step: Step, track: EnvTrack, world: WorldSettings) -> Step:
     """Refuse ``step`` (``ImplausibleStep``) if it breaks a rule; else record it in ``track``
     and return it with its angles in (-π, π] (itself when they are already: no copy).
 
     The caller has checked that the Step has the session's number of envs.
     """
+    seen = _seen(step, track, world)
+    for rule, code, check in RULES:
+        detail = check(seen)
+        if detail is not None:
+            raise ImplausibleStep(rule, code, detail, step.seq)
+    return _accept(seen)
+
+
+def check_every_rule(step: Step, track: EnvTrack, world: WorldSettings
+                     ) -> tuple[Step | None, tuple[ImplausibleStep, ...]]:
+    """Every rule's verdict on ``step``, where check_step stops at the first rule broken (the
+    conformance kit reports them all): the refusal of each rule broken, in the order of RULES,
+    so the first is check_step's; or, when none is, ``step`` recorded in ``track`` and
+    returned as check_step returns it. A rule tried after one that broke may be broken only
+    by the consequence (a FIRST no reset asked for has the wrong robot count too)."""
+    seen = _seen(step, track, world)
+    broken = tuple(ImplausibleStep(rule, code, detail, step.seq)
+                   for rule, code, check in RULES if (detail := check(seen)) is not None)
+    return (None, broken) if broken else (_accept(seen), ())
+
+
+def _seen(step: Step, track: EnvTrack, world: WorldSettings) -> Seen:
+    """What the rules share of ``step``, computed once."""
     status, robots, alive = step.status, step.robots, step.alive
     live, first, stepped, done = _MASKS[:, status]
     env_of_row = np.repeat(_ENVS[: len(status)], robots)
@@ -405,12 +441,14 @@ def check_step(step: Step, track: EnvTrack, world: WorldSettings) -> Step:
                   step.wall_counts)
     angle_max = (obs_angle, float(np.abs(step.robot_pose[:, 2]).max(initial=0.0)),
                  float(np.abs(step.cylinder[:, 2]).max(initial=0.0)))
-    seen = Seen(step, track, world, live, first, stepped, done, status.tobytes(), env_of_row,
+    return Seen(step, track, world, live, first, stepped, done, status.tobytes(), env_of_row,
                 dead, lo, hi, quiet, angle_max)
-    for rule, code, check in RULES:
-        detail = check(seen)
-        if detail is not None:
-            raise ImplausibleStep(rule, code, detail, step.seq)
+
+
+def _accept(seen: Seen) -> Step:
+    """Record a Step that broke no rule in its track; the Step to act on."""
+    step, track, live, first, done, dead = (seen.step, seen.track, seen.live, seen.first,
+                                            seen.done, seen.dead)
     np.copyto(track.tick, step.tick, where=live)
     if track.resets_due:
         track.goal[first] = step.goal[first]
@@ -423,4 +461,4 @@ def check_step(step: Step, track: EnvTrack, world: WorldSettings) -> Step:
     if _DONE_BYTE in seen.status:
         track.robots[done] = 0
         track.running[done] = False
-    return signed_step(step) if max(angle_max) > PI_F32 else step
+    return signed_step(step) if max(seen.angle_max) > PI_F32 else step
