@@ -99,6 +99,18 @@ def _parser() -> argparse.ArgumentParser:
                           "only, as a simulator from before version 2)")
     sim.set_defaults(func=_cmd_sim)
 
+    conformance = commands.add_parser(
+        "conformance", help="check a simulator against every rule of the protocol: play the "
+        "learner's side of a scripted session, report each rule (docs/conformance.md)")
+    conformance.add_argument("--bind", required=True, metavar="ENDPOINT",
+                             help="where to wait for the simulator, e.g. tcp://127.0.0.1:5555 "
+                                  "(port 0: any free port, printed)")
+    conformance.add_argument("--timeout", type=_seconds, default=30.0, metavar="S",
+                             help="seconds to wait for the simulator's Hello, and for each of its "
+                                  "messages after that")
+    conformance.add_argument("--json", type=Path, metavar="FILE", help="also write the report here")
+    conformance.set_defaults(func=_cmd_conformance)
+
     keys = commands.add_parser("keys", help="make a CURVE key pair for a learner or simulator")
     keys.add_argument("folder", type=Path, help="where NAME.key and NAME.key_secret go")
     keys.add_argument("--name", required=True, help="e.g. learner, or the simulator's name")
@@ -325,6 +337,18 @@ def _cmd_sim(args: argparse.Namespace) -> int:
                          server_certificate=args.server_key, certificate=args.key,
                          protocol_versions=tuple(v for v in PROTOCOL_VERSIONS if v <= args.protocol))
     return run_simulator(options)
+
+
+def _cmd_conformance(args: argparse.Namespace) -> int:
+    from tether.conformance.command import conformance_command
+    from tether.conformance.session import BindError
+
+    if args.json is not None and not args.json.parent.is_dir():
+        raise UsageError(f"--json {args.json}: no folder {args.json.parent}")
+    try:
+        return conformance_command(args.bind, args.timeout, args.json)
+    except BindError as err:
+        raise UsageError(str(err)) from None
 
 
 def _cmd_keys(args: argparse.Namespace) -> int:
