@@ -20,5 +20,5 @@ def conformance_command(bind: str, timeout_s: float, json_path: Path | None) -> 
         session.close()
     print("\n".join(report.lines()), flush=True)
     if json_path is not None:
-        write_text_atomically(json_path, json.dumps(report.as_dict(), indent=2) + "\n")
+        write_text_atomically(json_path, json.dumps(report.as_dict(), indent=2, ensure_ascii=False) + "\n")
     return 0 if report.passed else 1
