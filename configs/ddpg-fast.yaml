@@ -1,29 +1,15 @@
-# DDPG with TD3's fast setting (configs/td3-fast.yaml): throughput mode with smaller networks
-# (64-64 instead of the paper's 400-300) updated four times as often, a shorter horizon (gamma
-# 0.99), rewards scaled by 0.1 and the TD3 paper's learning rates (1e-3), plus 3-step returns
-# and greedy actions from the mean of the last five checkpoints' actors (training unchanged),
-# trained until a checkpoint validates at 95 % (46 of 48); key by key in docs/training.md
-# (The fast DDPG and TD3 settings).
+# DDPG's fast setting: the fast settings' common part (configs/base/fast.yaml) with 16
+# environments, smaller networks (64-64 instead of the paper's 400-300) updated four times as
+# often as in throughput mode, rewards scaled by 0.1, the TD3 paper's learning rates (1e-3) and
+# 3-step returns; key by key in docs/training.md (The fast DDPG and TD3 settings).
+extends: base/fast.yaml
 name: ddpg-fast
-seed: 0
 policy: ddpg
-message_log: false
 algorithm:
-  gamma: 0.99
   reward_scale: 0.1
   learning_rates: td3
   n_step: 3
-  greedy_ensemble: 5
   actor_hidden_sizes: [64, 64]
   critic_hidden_sizes: [64, 64]
-episodes:
-  count: 1000
-  robots: 4
-  scenario: open
 sims:
-  processes: 1
   envs: 16
-training:
-  updates_per_env_tick: 0.25
-  checkpoint_every_episodes: 10
-  stop_when: {validation_success: 0.95, validation_episodes: 48, training_success: 0.5}

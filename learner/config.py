@@ -1,8 +1,10 @@
 """The experiment configuration: what the learner directs, loaded strictly from YAML.
 
 Every random draw of a run flows from ``ExperimentConfig.seed``. Unknown keys and bad values are
-refused with the dotted key and the allowed values (``protocol.schema``). The resolved config is
-written into every run directory.
+refused with the dotted key and the allowed values (``protocol.schema``). A file may start from
+another, ``extends: FILE`` (relative to it, and so on down a chain), holding only what differs:
+configs/ has a base per method and overlays per mode and recipe. The resolved config is written
+into every run directory.
 """
 
 from __future__ import annotations
@@ -26,8 +28,12 @@ from protocol.world import (
     WorldSettings,
 )
 
-PolicyName = Literal["random", "baseline", "dqn", "ddqn", "ddpg", "td3"]
 LEARNING_POLICIES = ("dqn", "ddqn", "ddpg", "td3")
+"""The algorithms of learner.algorithms by name (its registry; a test keeps the two the same).
+Named here too because loading a config must not import torch."""
+PolicyName = Literal[("random", "baseline", *LEARNING_POLICIES)]
+CONFIG_EXTENDS = "extends"
+"""A config file's key naming the file it overrides, relative to itself."""
 LOOPBACK_HOSTS = ("127.0.0.1", "localhost", "::1", "[::1]")
 
 
@@ -221,14 +227,45 @@ class ExperimentConfig:
 
 
 def load_config(path: str | Path | None, overrides: dict[str, Any] | None = None) -> ExperimentConfig:
-    """Read a YAML file (or the defaults), then apply dotted ``key: value`` overrides."""
-    data: Any = {} if path is None else read_yaml(path, "config")
+    """Read a YAML file (or the defaults) over the files it extends, then apply dotted
+    ``key: value`` overrides."""
+    data: Any = {} if path is None else read_config(path)
     for key, value in (overrides or {}).items():
         data = _with_dotted(data, key.split("."), value)
     try:
         return from_dict(ExperimentConfig, data)
     except SchemaError as err:
         raise ConfigError(f"{path or 'config'}: {err}") from None
+
+
+def read_config(path: str | Path) -> Any:
+    """The plain data of config file ``path`` deep-merged over its ``extends`` chain (its base,
+    the base's base, ...): a mapping in an overlay merges into the base's, anything else
+    replaces it. What a copy needs to stand alone (a study's, a search's)."""
+    chain, data = [Path(path)], read_yaml(path, "config")
+    layers = [data]
+    while isinstance(data, dict) and CONFIG_EXTENDS in data:
+        base = data[CONFIG_EXTENDS]
+        if not isinstance(base, str):
+            raise ConfigError(f"{chain[-1]}: {CONFIG_EXTENDS}: expected one file name (relative to "
+                              f"the file), got {base!r}")
+        chain.append(chain[-1].parent / base)
+        if chain[-1].resolve() in {p.resolve() for p in chain[:-1]}:
+            raise ConfigError(f"config {f' {CONFIG_EXTENDS} '.join(map(str, chain))}: a cycle")
+        data = read_yaml(chain[-1], "config")
+        if not isinstance(data, dict):
+            raise ConfigError(f"{chain[-1]}: expected a mapping, got {type(data).__name__}")
+        layers.append(data)
+    merged = layers.pop()
+    for layer in reversed(layers):
+        merged = _merged(merged, layer)
+    return {k: v for k, v in merged.items() if k != CONFIG_EXTENDS} if isinstance(merged, dict) else merged
+
+
+def _merged(base: Any, overlay: Any) -> Any:
+    if not (isinstance(base, dict) and isinstance(overlay, dict)):
+        return overlay
+    return {**base, **{key: _merged(base.get(key), value) for key, value in overlay.items()}}
 
 
 class _Loader(yaml.SafeLoader):

@@ -20,6 +20,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from learner.config import read_config
 from learner.records import read_events, read_records
 from tests.conftest import ROOT, wait_for_file
 from tests.observe import wait_for_event, wait_for_path
@@ -144,10 +145,27 @@ WORKDIR = _dockerfile("WORKDIR")
 IMAGE_ENTRYPOINT = json.loads(_dockerfile("ENTRYPOINT"))
 
 
+def _stages() -> dict[str, str]:
+    """docker/Dockerfile's build stages by name, each the text of its instructions."""
+    parts = re.split(r"^FROM\s+\S+\s+AS\s+(\S+)\s*$", DOCKERFILE.read_text(), flags=re.MULTILINE)
+    return dict(zip(parts[1::2], parts[2::2], strict=True))
+
+
+def test_the_simulators_image_is_a_plain_install_without_torch():
+    """The sim service builds the stage that installs tether with no extras, which brings no
+    torch (tests/test_install.py installs it so); the learner and study build the full one."""
+    services = model("study")["services"]
+    assert {name: s["build"]["target"] for name, s in services.items()} == {
+        "learner": "full", "study": "full", "sim": "sim"}
+    sim = _stages()["sim"]
+    assert re.findall(r"pip install (.+)$", sim, flags=re.MULTILINE) == ["--no-cache-dir ."]
+    assert "torch" not in sim and ".[" not in sim
+
+
 def short_config(folder: Path, episodes: int) -> str:
     """configs/default.yaml (what `up` trains) cut to a few short episodes; its file name
-    relative to the workdir, for CONFIG."""
-    config = yaml.safe_load((ROOT / "configs" / "default.yaml").read_text())
+    relative to the workdir, for CONFIG (merged over the files it extends, so it stands alone)."""
+    config = read_config(ROOT / "configs" / "default.yaml")
     config["episodes"] |= {"count": episodes, "robots": 2}
     config["world"] = {"max_ticks": 150}
     config["training"] |= {"checkpoint_every_episodes": 2}

@@ -31,7 +31,11 @@ Every key of a run's YAML file, with its type, its default and what it means. A 
 dotted here (`training.stop_when.validation_success`) and nested in YAML; `--set KEY=VALUE`
 takes the dotted form. Unknown keys and bad values are refused with the dotted key and the
 allowed values. The defaults are the paper's ([task.md](task.md#the-learners)); the recipes in
-`configs/` override a few ([training.md](training.md)).
+`configs/` override a few ([training.md](training.md)). A file may start from another:
+`extends: FILE` (relative to the file; its base may extend another in turn) reads FILE first and
+merges the file's keys over it, a mapping key by key and anything else replacing the base's
+value. `configs/base/` holds the paper's run and the fast recipes' common part; each file in
+`configs/` holds only what it changes.
 
 This page is generated from the config dataclasses and their field docstrings
 (`learner/config.py`, `protocol/world.py`, `learner/replay.py`, `learner/dqn.py`,

@@ -1,6 +1,7 @@
 """A study directory holds its own copy of the study: the study file, every training config it
-names and the paper's numbers, so that the directory alone (a shared file system on a cluster,
-or a copy on another machine) is enough to continue it, test it or redraw its report.
+names (merged over the files it extends, so that the copy stands alone) and the paper's numbers,
+so that the directory alone (a shared file system on a cluster, or a copy on another machine) is
+enough to continue it, test it or redraw its report.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from typing import Any
 import yaml
 
 from learner.atomic import write_text_atomically
+from learner.config import ConfigError, read_config
 from tether.study.spec import Study, StudyError, load_study, parse_study
 
 STUDY_FILE = "study.yaml"
@@ -25,7 +27,7 @@ def prepare(out: Path, study_path: Path) -> Study:
     training = {}
     for method, plan in data.get("training", {}).items():
         source = Path(plan["config"])
-        files[f"{CONFIGS_DIR}/{method}.yaml"] = _read(source, f"training.{method}.config")
+        files[f"{CONFIGS_DIR}/{method}.yaml"] = _flat_config(source, f"training.{method}.config")
         training[method] = {**plan, "config": f"{CONFIGS_DIR}/{method}.yaml",
                             "label": plan.get("label") or source.stem}
     resolved: dict[str, Any] = {**data, "training": training}
@@ -53,6 +55,14 @@ def paper_numbers(out: Path, study: Study) -> dict[str, Any]:
     if not study.paper:
         return {}
     return yaml.safe_load((out / study.paper).read_text()) or {}
+
+
+def _flat_config(path: Path, key: str) -> str:
+    """The training config as one file: its ``extends`` chain merged in, comments dropped."""
+    try:
+        return yaml.safe_dump(read_config(path), sort_keys=False)
+    except ConfigError as err:
+        raise StudyError(f"{key}: {err}") from None
 
 
 def _read(path: Path, key: str) -> str:

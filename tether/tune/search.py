@@ -26,11 +26,13 @@ from typing import Any
 
 import numpy as np
 import optuna
+import yaml
 from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback
 from optuna.study import MaxTrialsCallback
 from optuna.trial import TrialState
 
 from learner.atomic import write_text_atomically
+from learner.config import ConfigError, read_config
 from tether.lifetime import ending_with_this_process, stop_process_group
 from tether.tune.space import Space, SpaceError, check_runs, load_space
 from tether.tune.trial import STOP_WAIT_S, RunFailed, train_trial
@@ -67,12 +69,13 @@ def _retry(space: Space) -> RetryHeartbeatStaleTrialCallback:
 
 def prepare(out: Path, space_path: Path) -> tuple[Space, dict[str, Any]]:
     """Check the space and every run config it makes, then keep the space and its base config
-    in ``out`` (the runs start from that copy); refuse a directory that holds another space."""
+    (merged over the files it extends, so that the copy stands alone) in ``out`` (the runs start
+    from that copy); refuse a directory that holds another space."""
     space, data = load_space(space_path)
     try:
-        base_text = Path(space.base).read_text()
-    except OSError as err:
-        raise SpaceError(f"{space_path}: base: cannot read {space.base}: {err.strerror}") from None
+        base_text = yaml.safe_dump(read_config(space.base), sort_keys=False)
+    except ConfigError as err:
+        raise SpaceError(f"{space_path}: base: {err}") from None
     out.mkdir(parents=True, exist_ok=True)
     files = {SPACE_FILE: json.dumps(data, indent=2, sort_keys=True), BASE_FILE: base_text}
     for name, text in files.items():
