@@ -16,6 +16,10 @@ from learner.config import ExperimentConfig, load_config
 from tether.study.results import read_events
 from tether.study.spec import Cell, Study, TestPoint
 
+DEFAULT_UPDATE_MS = 11.0
+"""One learning update, ms, of a method the study's ``estimate.update_ms`` gives no rate for (a
+newly added algorithm): TD3's, the slowest of the four, so that such a plan errs long."""
+
 
 def estimate_s(root: Path, study: Study, cell: Cell, point: TestPoint | None,
                record_only: bool = False) -> float:
@@ -31,7 +35,8 @@ def estimate_s(root: Path, study: Study, cell: Cell, point: TestPoint | None,
         return rates.launch_s + robot_ticks / rates.test_robot_ticks_per_s
     env_ticks = config.episodes.count * episode_ticks
     per_tick_s = (cell.robots / rates.sim_robot_ticks_per_s
-                  + config.training.updates_per_env_tick * rates.update_ms[cell.method] / 1000)
+                  + config.training.updates_per_env_tick
+                  * rates.update_ms.get(cell.method, DEFAULT_UPDATE_MS) / 1000)
     checkpoints = math.ceil(config.episodes.count / config.training.checkpoint_every_episodes)
     tried = len(range(checkpoints)[:: study.selection.every][: study.selection.last])
     selection_s = tried * (rates.launch_s + study.selection.episodes * episode_ticks * cell.robots
