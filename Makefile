@@ -11,7 +11,7 @@ TORCH_INDEX ?=
 # `make run`: train DQN until a checkpoint validates at 95 %, test it, plot, make a video.
 CONFIG ?= configs/dqn-fast.yaml
 
-.PHONY: run test bench lint clean
+.PHONY: run test test-fast bench lint clean
 
 $(BIN)/tether: pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -30,6 +30,10 @@ TEST_WORKERS ?= 2
 
 test: $(BIN)/tether
 	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist worksteal
+
+# The edit-test loop: every test that starts no process (tests/conftest.py marks the others).
+test-fast: $(BIN)/tether
+	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist worksteal -m "not processes"
 
 bench: $(BIN)/tether
 	$(BIN)/python -m bench.all

@@ -1,8 +1,16 @@
-"""Shared helpers for tests that start real tether processes."""
+"""Shared helpers for tests that start real tether processes, and the rule that marks them.
+
+A test that starts processes is marked ``processes``, so that `make test-fast` (``-m "not
+processes"``) leaves it out. The mark is not written by hand: a test gets it when its module
+imports one of ``PROCESS_STARTERS`` (wherever the import stands) or it takes one of
+``PROCESS_FIXTURES``. Every other test runs with Python processes refused, so a test the rule
+misses fails, in `make test-fast` and `make test` alike, instead of slowing the fast loop down.
+"""
 
 from __future__ import annotations
 
 import ast
+import functools
 import os
 import subprocess
 import sys
@@ -12,6 +20,10 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+PROCESS_STARTERS = ("subprocess", "multiprocessing", "tests.conftest.tether", "tests.fake_learner",
+                    "bench.validation_bench")
+"""Modules (and names in them) whose importers start processes: a prefix matches its submodules."""
+PROCESS_FIXTURES = frozenset({"learner_process"})
 
 
 def imported_names(source: str) -> set[str]:
@@ -30,6 +42,44 @@ def imported_names(source: str) -> set[str]:
                                                                                    "__import__")):
             names.add(node.args[0].value)
     return names
+
+
+@functools.cache
+def starts_processes(module_file: str) -> bool:
+    """Whether the test module at ``module_file`` imports one of ``PROCESS_STARTERS``."""
+    names = imported_names(Path(module_file).read_text(encoding="utf-8"))
+    return any(name == starter or name.startswith(f"{starter}.")
+               for name in names for starter in PROCESS_STARTERS)
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    for item in items:
+        if PROCESS_FIXTURES & set(getattr(item, "fixturenames", ())) or starts_processes(str(item.path)):
+            item.add_marker(pytest.mark.processes)
+
+
+@pytest.fixture(autouse=True)
+def _processes_only_where_marked(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Refuse to start a Python process (tether, a simulator, Ray) in a test the rule above did
+    not mark; a short tool such as git, which provenance asks, may run anywhere."""
+    if request.node.get_closest_marker("processes") is not None:
+        return
+    popen = subprocess.Popen
+
+    def refuse(*args, **kwargs):
+        raise AssertionError(f"{request.node.nodeid} starts a Python process, but tests/conftest.py "
+                             "does not mark it `processes`: add what its module imports to "
+                             "PROCESS_STARTERS")
+
+    def checked(argv, *args, **kwargs):
+        command = argv if isinstance(argv, str | bytes | os.PathLike) else argv[0]
+        program = Path(os.fsdecode(command).split()[0])
+        if program.name.startswith("python") or program.parent == Path(sys.executable).parent:
+            refuse()
+        return popen(argv, *args, **kwargs)
+
+    monkeypatch.setattr(subprocess, "Popen", checked)
+    monkeypatch.setattr(os, "fork", refuse)
 
 
 def tether(*args: str, timeout: float = 120.0, check: bool = True) -> subprocess.CompletedProcess:
