@@ -2,22 +2,21 @@
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
-# torch is pinned and installed first, so that the open `torch>=2.4` range in pyproject.toml is
-# already satisfied. From the public index the pinned wheel for Linux is the CUDA build (several
-# GB); `make test TORCH_INDEX=https://download.pytorch.org/whl/cpu` installs the CPU build
-# instead (about 750 MB). Empty, the default, installs the pinned wheel from pip's own index.
-TORCH_PIN := torch==2.13.0
+# torch is pinned in one place, pyproject.toml's `learner` extra. From the public index the
+# pinned wheel for Linux is the CUDA build (several GB); `make test
+# TORCH_INDEX=https://download.pytorch.org/whl/cpu` adds the PyTorch CPU index, whose 2.13.0+cpu
+# meets the pin and sorts above the public 2.13.0, so pip takes it (about 750 MB). Empty, the
+# default, installs the pinned wheel from pip's own index (and its find-links, where set).
 TORCH_INDEX ?=
 # `make run`: train DQN until a checkpoint validates at 95 %, test it, plot, make a video.
 CONFIG ?= configs/dqn-fast.yaml
 
-.PHONY: run test test-fast bench lint clean
+.PHONY: run test test-fast check-install bench lint clean
 
 $(BIN)/tether: pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q $(if $(TORCH_INDEX),--index-url $(TORCH_INDEX)) $(TORCH_PIN)
-	$(BIN)/python -m pip install -q -e '.[dev]'
+	$(BIN)/python -m pip install -q $(if $(TORCH_INDEX),--extra-index-url $(TORCH_INDEX)) -e '.[dev]'
 	touch $(BIN)/tether
 
 run: $(BIN)/tether
@@ -34,6 +33,10 @@ test: $(BIN)/tether
 # The edit-test loop: every test that starts no process (tests/conftest.py marks the others).
 test-fast: $(BIN)/tether
 	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist worksteal -m "not processes"
+
+# `pip install .` in a fresh virtualenv: no torch, and its `tether sim` serves this venv's learner.
+check-install: $(BIN)/tether
+	$(BIN)/python -m pytest tests/test_install.py
 
 bench: $(BIN)/tether
 	$(BIN)/python -m bench.all

@@ -1,16 +1,20 @@
-# One image for every service: `tether learn`, `tether sim` and `tether study` pick the role
-# (docker/compose.yaml, docs/docker.md).
-FROM python:3.11-slim
+# Two images from one file (docker/compose.yaml, docs/docker.md); `tether learn`, `tether sim`
+# and `tether study` pick the role, as the entrypoint is `tether`.
+#   sim:  tether without extras (`pip install .`): a simulator, and no torch.
+#   full: everything else on top of it: the learner extra (torch, CPU build) and study (Ray).
+FROM python:3.11-slim AS sim
 WORKDIR /tether
-# The CPU build of torch first, so the open `torch>=2.4` requirement is already met.
-RUN pip install --no-cache-dir torch==2.13.0 --index-url https://download.pytorch.org/whl/cpu
 COPY pyproject.toml README.md ./
 COPY protocol protocol
 COPY sim_server sim_server
 COPY learner learner
 COPY tether tether
-# The `study` extra (Ray) for `tether study`; the learner and simulators do not need it.
-RUN pip install --no-cache-dir '.[study]'
+RUN pip install --no-cache-dir .
+ENTRYPOINT ["tether"]
+
+FROM sim AS full
+# torch as pinned in pyproject.toml's learner extra: the PyTorch CPU index's 2.13.0+cpu meets
+# the pin and sorts above the public index's CUDA 2.13.0, so pip takes the CPU build.
+RUN pip install --no-cache-dir --extra-index-url https://download.pytorch.org/whl/cpu '.[study]'
 COPY configs configs
 COPY docker/learner-entrypoint.sh docker/
-ENTRYPOINT ["tether"]

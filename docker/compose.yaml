@@ -5,7 +5,7 @@
 #   docker compose -f docker/compose.yaml run --rm study           # configs/studies/paper.yaml
 # Variables: CONFIG (configs/default.yaml), RUN (compose), SIMS (2), ENVS (2), STUDY (paper).
 x-tether: &tether
-  build: {context: .., dockerfile: docker/Dockerfile}
+  build: {context: .., dockerfile: docker/Dockerfile, target: full}  # the sim service: target sim
   init: true  # a small init as PID 1: signals reach tether, exited children are reaped
   volumes:
     - sockets:/run/tether
@@ -24,6 +24,7 @@ services:
 
   sim:
     <<: *tether
+    build: {context: .., dockerfile: docker/Dockerfile, target: sim}  # no torch: a simulator needs none
     # Each replica is named sim-HOST-PID, HOST being its container: distinct per replica, and
     # the same after a restart, so a restarted simulator takes its old place in the run at once.
     command: [sim, --endpoint, "ipc:///run/tether/learner.sock", --envs, "${ENVS:-2}"]

@@ -18,6 +18,7 @@ from learner.run_dir import CONFIG_FILE, MESSAGE_LOG_FILE, new_run_dir
 from protocol.log import MessageLogError
 from protocol.messages import PROTOCOL_VERSIONS
 from protocol.world import MAX_ATTACHED_ROBOTS
+from tether.extras import extra_for
 from tether.launch import LaunchError
 
 # What a user's input can be refused with: each is reported as one line, never a traceback.
@@ -59,6 +60,13 @@ def guarded(where: str, command: Callable[[], int | None]) -> int:
     except LaunchError as err:
         print(f"{where}: {_one_line(err)}", file=sys.stderr)
         return 1
+    except ModuleNotFoundError as err:  # a simulator's install running a learner's command
+        extra = extra_for(err.name)
+        if extra is None:
+            raise
+        print(f"{where}: needs {err.name}, which this install lacks: pip install 'tether[{extra}]'",
+              file=sys.stderr)
+        return 2
     except OSError as err:  # a file the command reads or writes: name it, no traceback
         print(f"{where}: {err.filename or ''}: {err.strerror or err}", file=sys.stderr)
         return 2
