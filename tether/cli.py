@@ -20,6 +20,7 @@ from protocol.messages import PROTOCOL_VERSIONS
 from protocol.world import MAX_ATTACHED_ROBOTS
 from tether.extras import extra_for
 from tether.launch import LaunchError
+from tether.lifetime import unwind_on_sigterm
 
 # What a user's input can be refused with: each is reported as one line, never a traceback.
 USER_ERRORS = (ConfigError, StorageError, MessageLogError, FileExistsError, FileNotFoundError,
@@ -49,7 +50,7 @@ def guarded(where: str, command: Callable[[], int | None]) -> int:
     """Run ``command`` as a command of this program: SIGTERM and Ctrl-C unwind it, and a
     user's error is one line on stderr, named by ``where``; returns the exit status."""
     # SIGTERM unwinds like Ctrl-C: a learner closes its records, a launcher stops its children.
-    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
+    unwind_on_sigterm()
     # Ctrl-C too, even when started from a shell that ignores SIGINT for background jobs.
     signal.signal(signal.SIGINT, signal.default_int_handler)
     try:

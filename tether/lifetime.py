@@ -9,6 +9,15 @@ it starts a child makes this likely (the parent exits as soon as the fork return
 still runs its ``preexec_fn``), so the child then checks that its parent is still the process that
 forked it, and ends at once otherwise. Elsewhere this is a no-op: children then rely on the
 clean-up paths alone.
+
+That one signal is all a child whose parent died gets, so it must not be lost. Two places lost it:
+the child between the fork and the exec still has its parent's Python handler, which only notes
+the signal for Python code that never runs before the exec (so the child takes the default
+action instead); and Python drops an exception raised where it cannot propagate, in a weakref
+callback or a ``__del__`` ("Exception ignored in ..."), which is where a handler's ``sys.exit``
+lands when SIGTERM arrives while imports drop their module locks: the learner of a killed study
+then served on for ever, waiting for simulators nobody would start (``unwind_on_sigterm`` ends
+such a process at once).
 """
 
 from __future__ import annotations
@@ -44,11 +53,41 @@ def ending_with_this_process() -> Callable[[], None]:
 
     def end_with_parent() -> None:
         if _PRCTL is not None:
+            signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the parent's handler, until the exec
             _PRCTL(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
             if os.getppid() != parent:
                 os._exit(128 + signal.SIGTERM)
 
     return end_with_parent
+
+
+class Terminated(SystemExit):
+    """SIGTERM, unwinding this process as ``sys.exit(143)`` does."""
+
+    def __init__(self) -> None:
+        super().__init__(128 + signal.SIGTERM)
+
+
+def unwind_on_sigterm() -> None:
+    """On SIGTERM raise Terminated, so that every level's clean-up runs (a learner closes its
+    records, a launcher stops its children). Where Python drops it instead (it landed in a
+    weakref callback or a ``__del__``), the process ends as if killed, at once: its children
+    end by their own parent-death signal, as when a level is killed outright."""
+    previous = sys.unraisablehook
+
+    def end_if_dropped(unraisable) -> None:
+        if not isinstance(unraisable.exc_value, Terminated):
+            previous(unraisable)
+            return
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    signal.signal(signal.SIGTERM, _terminate)
+    sys.unraisablehook = end_if_dropped
+
+
+def _terminate(*_: object) -> None:
+    raise Terminated
 
 
 def stop_process_group(child: subprocess.Popen, wait_s: float) -> None:

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import shutil
-import signal
 import sys
 import time
 from pathlib import Path
@@ -40,6 +39,7 @@ from tether.evaluate import (
 )
 from tether.evaluate import record as record_log
 from tether.launch import LaunchError, run_experiment
+from tether.lifetime import unwind_on_sigterm
 from tether.study.estimate import cell_config
 from tether.study.results import (
     TESTS_DIR,
@@ -162,7 +162,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("cell")
     parser.add_argument("point", nargs="?", help="test: the test point's name")
     args = parser.parse_args(argv)
-    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # unwind: the launcher stops its children
+    unwind_on_sigterm()  # the launcher stops its children
     study = load_resolved(args.out)
     cell = next((c for c in cells(study) if c.name == args.cell), None)
     if cell is None:
