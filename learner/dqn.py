@@ -20,7 +20,7 @@ import torch
 import torch.nn.functional as F
 
 from learner.ensemble import CheckpointEnsemble
-from learner.networks import QNetwork, adam, hard_update, polyak_update
+from learner.networks import QNetwork, adam, hard_update
 from learner.observation import TorchObservationScaler, scale_observations
 from learner.replay import Batch, OffPolicySettings
 from learner.spaces import DiscreteWheelActions
@@ -41,14 +41,6 @@ class DQNConfig(OffPolicySettings):
     """Linear decrease of ε per learning step (reaches the floor after 990,000 steps)."""
     target_update_interval: int = 1000
     """Learning steps between hard copies of the online network into the target network."""
-    target_average: int = 1
-    """Averaged-DQN (Anschel et al. 2017): the targets value s' with the mean Q values of the
-    last ``target_average`` hard copies, not the newest alone; 1 is the paper's single target
-    network."""
-    target_update_tau: float = 0.0
-    """0 keeps the hard copies (the paper's); τ > 0 moves the target network a step τ towards
-    the online network after every learning step instead (Polyak averaging, as TD3's targets;
-    Lillicrap et al. 2016), so the targets never jump."""
     double: bool = False
     """Double DQN: the online network picks the next action, the target network values it."""
     loss: Literal["huber", "mse"] = "huber"
@@ -56,11 +48,6 @@ class DQNConfig(OffPolicySettings):
     early errors: returns approach -2/(1-γ) ≈ -67,000."""
     hidden_sizes: tuple[int, ...] = (64, 128)
     """Widths of the hidden layers, ReLU."""
-    hand_backward: bool = False
-    """Compute the loss's gradients by hand instead of by autograd: at the paper's sizes
-    autograd's bookkeeping costs more than the arithmetic, and the update takes about a quarter
-    less time (docs/performance.md). The same gradients up to rounding, so not the same run bit
-    for bit as autograd's."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -68,13 +55,6 @@ class DQNConfig(OffPolicySettings):
             raise ValueError("need 0 <= epsilon_end <= epsilon_start <= 1")
         if self.target_update_interval < 1:
             raise ValueError("target_update_interval must be at least 1 learning step")
-        if self.target_average < 1:
-            raise ValueError(f"target_average must be at least 1, got {self.target_average}")
-        if self.target_average > 1 and self.target_update_tau:
-            raise ValueError("target_average averages hard copies: it needs target_update_tau 0")
-        if not 0.0 <= self.target_update_tau <= 1.0:
-            raise ValueError("target_update_tau must be in [0, 1] (0: hard copies), "
-                             f"got {self.target_update_tau}")
 
 
 class DQN:
@@ -89,10 +69,6 @@ class DQN:
             torch.manual_seed(int(init_seed))
             self.q = QNetwork(OBS_SIZE, config.hidden_sizes, self.space.n).to(device)
         self.q_target = copy.deepcopy(self.q)
-        # Averaged-DQN: the target network and its hard copies before (target_average)
-        self.averaged_target = CheckpointEnsemble(self.q_target, config.target_average,
-                                                  key="older_targets")
-        self.polyak_pair = (list(self.q_target.parameters()), list(self.q.parameters()))
         self.greedy = CheckpointEnsemble(self.q, config.greedy_ensemble)
         self.optimizer = adam(self.q.parameters(), config.learning_rate)
         self.scale = TorchObservationScaler(device)
@@ -122,7 +98,7 @@ class DQN:
         """y = r + γ·V(s') where the step bootstraps, V from the target net (argmax from the
         online net when double)."""
         next_obs = self.scale(batch.next_obs)
-        next_q = self.averaged_target.forward(next_obs)
+        next_q = self.q_target.forward(next_obs)
         if self.config.double:
             next_actions = self.q(next_obs).argmax(dim=1, keepdim=True)
             next_value = next_q.gather(1, next_actions).squeeze(1)
@@ -133,53 +109,19 @@ class DQN:
                 + self.config.bootstrap_discount * bootstraps * next_value)
 
     def update(self, batch: Batch) -> dict[str, float]:
-        """One learning step on a replay batch; every target_update_interval-th copies the net
-        (or every one moves the target by τ)."""
+        """One learning step on a replay batch; every target_update_interval-th copies the net."""
         batch = batch.to(self.device)
         target = self.td_target(batch)
         loss_fn = F.smooth_l1_loss if self.config.loss == "huber" else F.mse_loss
-        if self.config.hand_backward:
-            q = self._gradients_by_hand(batch, target)
-            loss = loss_fn(q, target)
-        else:
-            q = self.q(self.scale(batch.obs)).gather(1, batch.actions.unsqueeze(1)).squeeze(1)
-            loss = loss_fn(q, target)
-            self.optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-        self.optimizer.set_step_size_fraction(self.config.step_size_fraction(self.learn_steps))
+        q = self.q(self.scale(batch.obs)).gather(1, batch.actions.unsqueeze(1)).squeeze(1)
+        loss = loss_fn(q, target)
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
         self.optimizer.step()
         self.learn_steps += 1
-        if self.config.target_update_tau:
-            polyak_update(*self.polyak_pair, self.config.target_update_tau)
-        elif self.learn_steps % self.config.target_update_interval == 0:
-            self.averaged_target.remember()  # the copy before joins the older targets
+        if self.learn_steps % self.config.target_update_interval == 0:
             hard_update(self.q_target, self.q)
         return {"loss": loss.item(), "q_mean": q.mean().item(), "epsilon": self.exploration()}
-
-    @torch.no_grad()
-    def _gradients_by_hand(self, batch: Batch, target: torch.Tensor) -> torch.Tensor:
-        """Set the online network's gradients of the mean TD loss, by the chain rule through its
-        linear layers and ReLUs; returns Q(s, a) of the batch."""
-        layers = [m._parameters for m in self.q.net._modules.values() if m._parameters]
-        x, inputs = self.scale(batch.obs), []
-        for i, layer in enumerate(layers):
-            inputs.append(x)
-            x = torch.addmm(layer["bias"], x, layer["weight"].t())
-            if i < len(layers) - 1:
-                x = x.relu_()
-        actions = batch.actions.unsqueeze(1)
-        q = x.gather(1, actions).squeeze(1)
-        error = q - target
-        # d loss / d q: Huber's (β = 1) is the error clipped to ±1, the squared error's twice the
-        # error; over the batch mean. Only the taken action's value has a gradient.
-        d_q = error.clamp_(-1.0, 1.0) if self.config.loss == "huber" else error.mul_(2.0)
-        grad = torch.zeros_like(x).scatter_(1, actions, d_q.div_(len(q)).unsqueeze(1))
-        for i in reversed(range(len(layers))):
-            layers[i]["weight"].grad = grad.t().mm(inputs[i])
-            layers[i]["bias"].grad = grad.sum(0)
-            if i:  # through the layer, then the ReLU before it (its output > 0 where it passed)
-                grad = grad.mm(layers[i]["weight"]).mul_(inputs[i] > 0)
-        return q
 
     def checkpoint_saved(self) -> None:
         """Remember the network of the model checkpoint just written, for greedy actions."""
@@ -193,7 +135,7 @@ class DQN:
             "optimizer": self.optimizer.state_dict(),
             "learn_steps": self.learn_steps,
             "rng": self.rng.bit_generator.state,
-        } | self.greedy.state_entry() | self.averaged_target.state_entry()
+        } | self.greedy.state_entry()
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.q.load_state_dict(state["q"])
@@ -202,4 +144,3 @@ class DQN:
         self.learn_steps = int(state["learn_steps"])
         self.rng.bit_generator.state = state["rng"]
         self.greedy.load_state_entry(state)
-        self.averaged_target.load_state_entry(state)

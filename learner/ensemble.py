@@ -5,9 +5,7 @@ can fail on validation while the training episodes around them succeed (docs/tra
 greedy ensemble of checkpoints), since a snapshot of a network that moves thousands of learning
 steps an episode is one sample of a moving policy, and averaging the outputs of the live network
 and of its copies at the last ``size - 1`` checkpoints acts on what those snapshots agree on.
-Only greedy actions use that ensemble; exploring actions, and so training, do not. The same
-mechanism holds Averaged-DQN's targets (``DQN``, ``target_average``): the target network and its
-hard copies before.
+Only greedy actions use that ensemble; exploring actions, and so training, do not.
 """
 
 from __future__ import annotations
@@ -20,13 +18,14 @@ import torch
 
 
 class CheckpointEnsemble:
-    """``network`` and frozen copies of it taken at its last ``size - 1`` ``remember`` calls (model
-    checkpoints for greedy actions; hard target copies for Averaged-DQN's targets)."""
+    """``network`` and frozen copies of it taken at its last ``size - 1`` ``remember`` calls (the
+    model checkpoints)."""
 
-    def __init__(self, network: torch.nn.Module, size: int, key: str = "greedy_ensemble") -> None:
+    KEY = "greedy_ensemble"
+    """The name of the copies' entry in an algorithm's state."""
+
+    def __init__(self, network: torch.nn.Module, size: int) -> None:
         self.network = network
-        self.key = key
-        """The name of the copies' entry in an algorithm's state."""
         self.members: deque[torch.nn.Module] = deque(maxlen=size - 1)
 
     def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
@@ -43,17 +42,17 @@ class CheckpointEnsemble:
             self.members.append(self._frozen_copy())
 
     def state_entry(self) -> dict[str, Any]:
-        """The copies, as the ``key`` entry of an algorithm's state; none when off."""
+        """The copies, as the ``KEY`` entry of an algorithm's state; none when off."""
         if not self.members.maxlen:
             return {}
-        return {self.key: [member.state_dict() for member in self.members]}
+        return {self.KEY: [member.state_dict() for member in self.members]}
 
     def load_state_entry(self, algorithm_state: dict[str, Any]) -> None:
         """Restore the copies from an algorithm's state written by ``state_entry``."""
         if not self.members.maxlen:
             return
         self.members.clear()
-        for weights in algorithm_state[self.key]:
+        for weights in algorithm_state[self.KEY]:
             member = self._frozen_copy()
             member.load_state_dict(weights)
             self.members.append(member)

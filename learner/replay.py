@@ -63,17 +63,6 @@ class OffPolicySettings:
     """Every reward is multiplied by this before it is learned from. A positive scale leaves the
     best policy as it is but puts the values in reach of Adam's steps: at the paper's reward
     (about -2 a tick) they are thousands for any long horizon."""
-    progress_reward_per_m: float = 0.0
-    """Added to every learned reward for each metre the cylinder came nearer the goal over the
-    tick (learner.progress_reward): the paper's reward values the direction of a move, not its speed;
-    0 learns from the paper's reward alone."""
-    learning_rate_decay_steps: int = 0
-    """Learning steps over which every Adam step size falls linearly from its configured value
-    to ``learning_rate_end_fraction`` of it, then stays there; 0 keeps it constant (the paper's).
-    Smaller late steps move a learned network less between checkpoints; on the fast DQN and
-    DDQN they left the values behind instead (docs/training.md, Tried next, and dropped)."""
-    learning_rate_end_fraction: float = 1.0
-    """Where the decay ends, as a fraction of each configured step size."""
     n_step: int = 1
     """Ticks of real reward in every learning target before it bootstraps, then with γⁿ
     (learner.n_step); 1 is the one-tick target of the paper."""
@@ -86,15 +75,6 @@ class OffPolicySettings:
     def __post_init__(self) -> None:
         if not self.reward_scale > 0.0:
             raise ValueError(f"reward_scale must be positive, got {self.reward_scale}")
-        if self.progress_reward_per_m < 0.0:
-            raise ValueError("progress_reward_per_m must be 0 (off) or more, "
-                             f"got {self.progress_reward_per_m}")
-        if self.learning_rate_decay_steps < 0:
-            raise ValueError("learning_rate_decay_steps must be 0 (constant) or more, "
-                             f"got {self.learning_rate_decay_steps}")
-        if not 0.0 < self.learning_rate_end_fraction <= 1.0:
-            raise ValueError("learning_rate_end_fraction must be in (0, 1], "
-                             f"got {self.learning_rate_end_fraction}")
         if self.n_step < 1:
             raise ValueError(f"n_step must be at least 1 (one tick), got {self.n_step}")
         if self.greedy_ensemble < 1:
@@ -108,13 +88,6 @@ class OffPolicySettings:
     def bootstrap_discount(self) -> float:
         """What a target's bootstrap is discounted by: γ per tick over its ``n_step`` ticks."""
         return self.gamma ** self.n_step
-
-    def step_size_fraction(self, learn_steps: int) -> float:
-        """The share of the configured step sizes the next learning step takes."""
-        if not self.learning_rate_decay_steps:
-            return 1.0
-        progress = min(1.0, learn_steps / self.learning_rate_decay_steps)
-        return 1.0 - (1.0 - self.learning_rate_end_fraction) * progress
 
 
 class ReplayBuffer:

@@ -63,12 +63,6 @@ class TD3Config(OffPolicySettings):
     """Widths of the actor's hidden layers, ReLU."""
     critic_hidden_sizes: tuple[int, ...] = (400, 300)
     """Widths of each critic's hidden layers, ReLU."""
-    actor_average_tau: float = 0.0
-    """Act greedily (validation, test, a saved model) with an average of the actor's recent
-    weights instead of its latest: with each actor step the average moves toward the actor by
-    max(this, 1 / actor steps so far), a running mean at first and then an exponential one.
-    The actor of a fast run changes a great deal within one episode, and its greedy snapshots
-    can fail where its exploring episodes succeed (docs/training.md). 0: off, the paper."""
 
     @property
     def actor_critic_rates(self) -> tuple[float, float]:
@@ -87,8 +81,6 @@ class TD3Config(OffPolicySettings):
         if not min(self.actor_critic_rates) > 0.0:
             raise ValueError("learning_rates [actor, critic] must be positive, "
                              f"got {list(self.actor_critic_rates)}")
-        if not 0.0 <= self.actor_average_tau <= 1.0:
-            raise ValueError(f"actor_average_tau must be in [0, 1] (0: off), got {self.actor_average_tau}")
 
 
 class TD3:
@@ -108,14 +100,10 @@ class TD3:
             )
         self.actor_target = copy.deepcopy(self.actor)
         self.critics_target = copy.deepcopy(self.critics)
-        self.actor_average = copy.deepcopy(self.actor) if config.actor_average_tau > 0 else None
-        self.greedy = CheckpointEnsemble(
-            self.actor if self.actor_average is None else self.actor_average, config.greedy_ensemble)
+        self.greedy = CheckpointEnsemble(self.actor, config.greedy_ensemble)
         self.critic_parameters = list(self.critics.parameters())
         self.polyak_pairs = [(list(target.parameters()), list(online.parameters())) for target, online
                              in ((self.actor_target, self.actor), (self.critics_target, self.critics))]
-        self.average_pair = (None if self.actor_average is None else
-                             (list(self.actor_average.parameters()), list(self.actor.parameters())))
         actor_lr, critic_lr = config.actor_critic_rates
         self.actor_optimizer = adam(self.actor.parameters(), actor_lr)
         self.critic_optimizer = adam(self.critics.parameters(), critic_lr)
@@ -169,11 +157,9 @@ class TD3:
         target = self.td_target(batch)
         qs = [critic(obs, batch.actions) for critic in self.critics]
         critic_loss = sum(F.mse_loss(q, target) for q in qs)
-        step_size_fraction = self.config.step_size_fraction(self.learn_steps)
 
         self.critic_optimizer.zero_grad(set_to_none=True)
         critic_loss.backward()
-        self.critic_optimizer.set_step_size_fraction(step_size_fraction)
         self.critic_optimizer.step()
         self.learn_steps += 1
         info = {"critic_loss": critic_loss.item(), "q_mean": qs[0].mean().item()}
@@ -186,13 +172,9 @@ class TD3:
             set_requires_grad(self.critic_parameters, True)
             self.actor_optimizer.zero_grad(set_to_none=True)
             actor_loss.backward()
-            self.actor_optimizer.set_step_size_fraction(step_size_fraction)
             self.actor_optimizer.step()
             for target, online in self.polyak_pairs:
                 polyak_update(target, online, self.config.tau)
-            if self.average_pair is not None:
-                actor_steps = self.learn_steps // self.config.policy_delay
-                polyak_update(*self.average_pair, max(self.config.actor_average_tau, 1.0 / actor_steps))
             info["actor_loss"] = actor_loss.item()
         return info
 
@@ -202,7 +184,6 @@ class TD3:
 
     def state_dict(self) -> dict[str, Any]:
         """Networks, optimisers, learning steps and both noise generators: an exact resume."""
-        averaged = {} if self.actor_average is None else {"actor_average": self.actor_average.state_dict()}
         return {
             "actor": self.actor.state_dict(),
             "critics": self.critics.state_dict(),
@@ -213,14 +194,12 @@ class TD3:
             "learn_steps": self.learn_steps,
             "rng": self.rng.bit_generator.state,
             "noise_generator": self.noise_generator.get_state(),
-        } | averaged | self.greedy.state_entry()
+        } | self.greedy.state_entry()
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.actor.load_state_dict(state["actor"])
         self.critics.load_state_dict(state["critics"])
         self.actor_target.load_state_dict(state["actor_target"])
-        if self.actor_average is not None:
-            self.actor_average.load_state_dict(state["actor_average"])
         self.critics_target.load_state_dict(state["critics_target"])
         self.actor_optimizer.load_state_dict(state["actor_optimizer"])
         self.critic_optimizer.load_state_dict(state["critic_optimizer"])

@@ -10,8 +10,9 @@ import pytest
 import torch
 
 from learner.algorithms import ALGORITHMS, default_config, make_algorithm, resolve_device
+from learner.config import LEARNING_POLICIES
 from learner.dqn import DQN, DQNConfig
-from learner.replay import Batch, ReplayBuffer
+from learner.replay import ReplayBuffer
 from learner.td3 import TD3, TD3Config
 from protocol.schema import SchemaError
 
@@ -128,7 +129,7 @@ def test_policy_methods_drive_the_action_to_the_optimum_of_a_bandit(name):
 
 
 def test_registry_names_and_defining_settings():
-    assert sorted(ALGORITHMS) == ["ddpg", "ddqn", "dqn", "td3"]
+    assert sorted(ALGORITHMS) == ["ddpg", "ddqn", "dqn", "td3"] == sorted(LEARNING_POLICIES)
     algos = {name: make_algorithm(name, None, seed=0, device="cpu") for name in ALGORITHMS}
     assert isinstance(algos["dqn"], DQN) and not algos["dqn"].config.double
     assert isinstance(algos["ddqn"], DQN) and algos["ddqn"].config.double
@@ -157,6 +158,16 @@ def test_configs_come_as_overrides_or_dataclasses_and_contradictions_are_refused
         make_algorithm("td3", DQNConfig())
 
 
+@pytest.mark.parametrize(("name", "key", "value"), [
+    ("dqn", "hand_backward", True), ("dqn", "target_average", 5), ("ddqn", "target_update_tau", 0.002),
+    ("td3", "actor_average_tau", 2e-4), ("td3", "progress_reward_per_m", 20.0),
+    ("dqn", "learning_rate_decay_steps", 250_000), ("dqn", "learning_rate_end_fraction", 0.1)])
+def test_a_dropped_research_setting_is_refused_by_name(name, key, value):
+    # Probes tried and dropped (docs/training.md): a config that still sets one fails loudly.
+    with pytest.raises(SchemaError, match=f"{key}: unknown key"):
+        make_algorithm(name, {key: value})
+
+
 def test_device_resolution():
     assert resolve_device("cpu") == torch.device("cpu")
     assert resolve_device("auto").type == ("cuda" if torch.cuda.is_available() else "cpu")
@@ -165,79 +176,3 @@ def test_device_resolution():
             resolve_device("cuda")
     with pytest.raises(ValueError, match="tpu"):
         resolve_device("tpu")
-
-
-def optimisers(algo) -> list[torch.optim.Optimizer]:
-    return [algo.optimizer] if isinstance(algo, DQN) else [algo.critic_optimizer, algo.actor_optimizer]
-
-
-def decaying(name: str):
-    """A small ``name`` learner whose step sizes fall to half over 4 learning steps, and a
-    replay memory to sample its batches from."""
-    small = {"hidden_sizes": [8]} if name in ("dqn", "ddqn") else \
-        {"actor_hidden_sizes": [8], "critic_hidden_sizes": [8], "policy_delay": 1}
-    algo = make_algorithm(name, {**small, "batch_size": 4, "learning_starts": 4,
-                                 "learning_rate_decay_steps": 4,
-                                 "learning_rate_end_fraction": 0.5}, seed=0, device="cpu")
-    replay = ReplayBuffer(16, algo.space.action_shape, algo.space.action_dtype)
-    rng = np.random.default_rng(0)
-    obs = rng.normal(size=(16, 31)).astype(np.float32)
-    replay.add_batch(obs, algo.act(obs, explore=True), rng.normal(size=16), obs[::-1],
-                     np.zeros(16, bool), np.zeros(16, bool))
-    return algo, replay
-
-
-def step_size_fractions(algo) -> list[float]:
-    configured = algo.config.actor_critic_rates[::-1] if isinstance(algo, TD3) else \
-        (algo.config.learning_rate,)
-    return [opt.param_groups[0]["lr"] / lr for opt, lr in
-            zip(optimisers(algo), configured, strict=True)]
-
-
-@pytest.mark.parametrize("name", sorted(ALGORITHMS))
-def test_step_sizes_decay_linearly_with_the_learning_steps_then_hold(name):
-    algo, replay = decaying(name)
-    rng = np.random.default_rng(0)
-    # each step takes the fraction its learning steps so far give: 0, 1, 2, 3, then 4 and more
-    for expected in [1.0, 0.875, 0.75, 0.625, 0.5, 0.5]:
-        algo.update(replay.sample(4, rng))
-        assert step_size_fractions(algo) == pytest.approx([expected] * len(optimisers(algo)))
-
-
-@pytest.mark.parametrize("name", ["dqn", "td3"])
-def test_a_resumed_learner_continues_the_step_size_schedule(name):
-    algo, replay = decaying(name)
-    rng = np.random.default_rng(0)
-    for _ in range(2):
-        algo.update(replay.sample(4, rng))
-    resumed, _ = decaying(name)
-    resumed.load_state_dict(algo.state_dict())
-    resumed.update(replay.sample(4, rng))
-    assert step_size_fractions(resumed) == pytest.approx([0.75] * len(optimisers(resumed)))
-
-
-def test_a_decayed_step_moves_the_weights_by_its_fraction_of_the_step():
-    """Adam's step is proportional to its step size, so with the same gradients the second
-    step of a run decaying to half over one learning step is half the constant run's."""
-    runs = [make_algorithm("dqn", {"hidden_sizes": [8], "batch_size": 4, "learning_starts": 4,
-                                   **decay}, seed=0, device="cpu")
-            for decay in ({}, {"learning_rate_decay_steps": 1, "learning_rate_end_fraction": 0.5})]
-    rng = np.random.default_rng(1)
-    batch = (torch.from_numpy(rng.normal(size=(4, 31)).astype(np.float32)),
-             torch.tensor([0, 3, 5, 8]), torch.ones(4), torch.zeros(4, 31),
-             torch.ones(4, dtype=torch.bool), torch.zeros(4, dtype=torch.bool))
-    moves = []
-    for algo in runs:
-        algo.update(Batch(*batch))
-        before = algo.q.net[0].weight.detach().clone()
-        algo.update(Batch(*batch))
-        moves.append(algo.q.net[0].weight.detach() - before)
-    torch.testing.assert_close(moves[1], 0.5 * moves[0])
-
-
-@pytest.mark.parametrize(("key", "value"), [("learning_rate_decay_steps", -1),
-                                            ("learning_rate_end_fraction", 0.0),
-                                            ("learning_rate_end_fraction", 1.5)])
-def test_a_step_size_decay_out_of_range_is_refused_by_name(key, value):
-    with pytest.raises(SchemaError, match=key):
-        make_algorithm("dqn", {key: value})

@@ -108,57 +108,6 @@ def test_target_net_is_copied_exactly_every_interval():
         assert same() == (step % 3 == 0), step
 
 
-def test_a_polyak_target_moves_by_tau_every_step_and_is_never_copied():
-    algo = make_algorithm("dqn", {"hidden_sizes": [8], "batch_size": 1, "learning_starts": 1,
-                                  "target_update_interval": 1, "target_update_tau": 0.25,
-                                  "learning_rate": 0.01}, seed=0, device="cpu")
-    batch = one_step_batch()
-    for _ in range(3):
-        before = [p.clone() for p in algo.q_target.parameters()]
-        algo.update(batch)
-        for target, old, online in zip(algo.q_target.parameters(), before, algo.q.parameters(),
-                                       strict=True):
-            torch.testing.assert_close(target, 0.75 * old + 0.25 * online)
-            assert not torch.equal(target, online)
-    with pytest.raises(ValueError, match="target_update_tau must be in"):
-        make_algorithm("dqn", {"target_update_tau": 1.5}, seed=0, device="cpu")
-
-
-@pytest.mark.parametrize("name", ["dqn", "ddqn"])
-def test_averaged_targets_value_next_states_with_the_mean_of_the_last_k_copies(name):
-    settings = {"hidden_sizes": [8], "batch_size": 1, "learning_starts": 1, "gamma": 0.5,
-                "target_update_interval": 2, "target_average": 3, "learning_rate": 0.05}
-    algo = make_algorithm(name, settings, seed=0, device="cpu")
-    batch = one_step_batch(rewards=(1.0,))
-    copies = [[p.clone() for p in algo.q.parameters()]]  # the target at the start
-    for step in range(1, 9):
-        algo.update(batch)
-        if step % 2 == 0:
-            copies.append([p.clone() for p in algo.q.parameters()])
-    assert len(algo.averaged_target.members) == 2  # with q_target, the last 3 of the 5 copies
-
-    def values(weights, obs):
-        net = make_algorithm(name, settings, seed=0, device="cpu").q
-        with torch.no_grad():
-            for p, w in zip(net.parameters(), weights, strict=True):
-                p.copy_(w)
-        return net(obs)
-
-    obs = algo.scale(batch.next_obs)
-    mean_q = torch.stack([values(w, obs) for w in copies[-3:]]).mean(0)
-    if name == "ddqn":
-        expected = mean_q.gather(1, algo.q(obs).argmax(1, keepdim=True)).squeeze(1)
-    else:
-        expected = mean_q.amax(1)
-    torch.testing.assert_close(algo.td_target(batch), 1.0 + 0.5 * expected)
-
-    resumed = make_algorithm(name, settings, seed=0, device="cpu")
-    resumed.load_state_dict(algo.state_dict())
-    torch.testing.assert_close(resumed.td_target(batch), algo.td_target(batch), rtol=0, atol=0)
-    with pytest.raises(ValueError, match="target_average averages hard copies"):
-        make_algorithm(name, settings | {"target_update_tau": 0.01}, seed=0, device="cpu")
-
-
 def test_acting_greedy_is_deterministic_and_exploring_follows_epsilon():
     algo = make_algorithm("dqn", {}, seed=3, device="cpu")
     obs = np.random.default_rng(0).normal(size=(2000, 31)).astype(np.float32)
@@ -193,25 +142,3 @@ def test_config_loads_from_plain_data_and_refuses_unknown_keys():
                                     replay_capacity=1_000_000, hidden_sizes=(64, 128))
 
 
-@pytest.mark.parametrize("loss", ["huber", "mse"])
-def test_hand_backward_takes_autograds_steps_up_to_rounding(loss):
-    settings = {"loss": loss, "hidden_sizes": [16, 8], "learning_rate": 1e-3}
-    auto = make_algorithm("dqn", settings, seed=3, device="cpu")
-    hand = make_algorithm("dqn", settings | {"hand_backward": True}, seed=3, device="cpu")
-    rng = torch.Generator().manual_seed(0)
-    for _ in range(20):
-        obs = torch.randn(64, 31, generator=rng) * 3  # errors both inside and beyond Huber's ±1
-        batch = Batch(obs, torch.randint(0, 9, (64,), generator=rng),
-                      torch.randn(64, generator=rng) * 5, obs.roll(1, 0),
-                      torch.rand(64, generator=rng) < 0.2, torch.zeros(64, dtype=torch.bool))
-        infos = [algo.update(batch) for algo in (auto, hand)]
-        assert infos[0]["loss"] == pytest.approx(infos[1]["loss"], rel=1e-5)
-        # The gradients themselves: Adam's step is blind to a constant factor in them.
-        for a, b in zip(auto.q.parameters(), hand.q.parameters(), strict=True):
-            torch.testing.assert_close(a.grad, b.grad, rtol=1e-4, atol=1e-7)
-    moved = False
-    for a, b, start in zip(auto.q.parameters(), hand.q.parameters(), auto.q_target.parameters(),
-                           strict=True):
-        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-6)
-        moved = moved or not torch.equal(a, start)
-    assert moved  # 20 steps of 1e-3 moved the weights away from their start (the target copy)

@@ -145,51 +145,11 @@ def test_test_time_acting_is_noise_free_and_exploring_stays_in_range():
     assert algo.exploration() == 0.1
 
 
-@pytest.mark.parametrize(("name", "delay"), [("td3", 2), ("ddpg", 1)])
-def test_the_averaged_actor_is_a_running_mean_then_an_exponential_one_and_acts_greedily(name, delay):
-    algo = make_algorithm(name, {"actor_hidden_sizes": [8], "critic_hidden_sizes": [8],
-                                 "learning_rates": "td3", "actor_average_tau": 0.25},
-                          seed=0, device="cpu")
-    rng = np.random.default_rng(0)
-    snapshots, expected = [], None
-    for step in range(1, 8 * delay + 1):
-        algo.update(random_batch(rng))
-        if step % delay:
-            continue
-        snapshots.append([p.detach().clone() for p in algo.actor.parameters()])
-        tau = max(0.25, 1.0 / len(snapshots))  # 1, 1/2, 1/3, 1/4 (the running mean), then 0.25
-        expected = [s.clone() for s in snapshots[0]] if expected is None else [
-            e + tau * (s - e) for e, s in zip(expected, snapshots[-1], strict=True)]
-        if len(snapshots) == 4:
-            running_mean = [torch.stack(layer).mean(0) for layer in zip(*snapshots, strict=True)]
-            for average, mean in zip(algo.actor_average.parameters(), running_mean, strict=True):
-                torch.testing.assert_close(average, mean)
-    for average, e in zip(algo.actor_average.parameters(), expected, strict=True):
-        torch.testing.assert_close(average, e)
-    assert not all(torch.equal(a, b) for a, b in
-                   zip(algo.actor_average.parameters(), algo.actor.parameters(), strict=True))
-
-    obs = rng.normal(size=(64, 31)).astype(np.float32)
-    with torch.no_grad():
-        scaled = algo.scale(torch.from_numpy(obs))
-        averaged, online = algo.actor_average(scaled).numpy(), algo.actor(scaled).numpy()
-    np.testing.assert_array_equal(algo.act(obs, explore=False), averaged)
-    assert np.std(algo.act(obs, explore=True) - online) == pytest.approx(0.1, rel=0.3)
-
-    resumed = make_algorithm(name, {"actor_hidden_sizes": [8], "critic_hidden_sizes": [8],
-                                    "learning_rates": "td3", "actor_average_tau": 0.25},
-                             seed=1, device="cpu")
-    resumed.load_state_dict(algo.state_dict())
-    np.testing.assert_array_equal(resumed.act(obs, explore=False), averaged)
-
-
-def test_without_an_average_the_online_actor_acts_greedily_and_nothing_more_is_saved():
+def test_the_online_actor_acts_greedily_and_nothing_more_is_saved():
     algo = make_algorithm("td3", {}, seed=0, device="cpu")
-    assert algo.actor_average is None and algo.greedy.network is algo.actor
-    assert not algo.greedy.members  # no checkpoint ensemble either (greedy_ensemble 1)
-    assert "actor_average" not in algo.state_dict()
-    with pytest.raises(ValueError, match="actor_average_tau must be in"):
-        TD3Config(actor_average_tau=1.5)
+    assert algo.greedy.network is algo.actor
+    assert not algo.greedy.members  # no checkpoint ensemble (greedy_ensemble 1)
+    assert "greedy_ensemble" not in algo.state_dict()
 
 
 def test_action_scale_variant_selects_the_wheel_range():

@@ -92,9 +92,8 @@ setting:
     methods: [dqn, ddqn]
     paper: updated every 1,000 learning iterations
     quote: true
-    keys: [algorithm.target_update_interval, algorithm.target_update_tau, derived.target_update_ticks]
-    paper_value: {algorithm.target_update_interval: 1000, algorithm.target_update_tau: 0.0,
-                  derived.target_update_ticks: 1000}
+    keys: [algorithm.target_update_interval, derived.target_update_ticks]
+    paper_value: {algorithm.target_update_interval: 1000, derived.target_update_ticks: 1000}
     note: "counted in learning steps: at the paper's one update per tick, 1,000 steps are 1,000 ticks; with fewer updates per tick, more ticks"
   - topic: target network
     methods: [ddpg, td3]
