@@ -3,9 +3,9 @@
     python -m bench.update_bench [--quick]
 
 Prints, as medians:
-  * ms per update of DQN and TD3 with the learners' FusedAdam, against torch's own
-    ``Adam(fused=True)`` and plain Adam (TD3 timed over whole policy cycles, so the delayed actor
-    step is averaged in), and DQN's with ``hand_backward``;
+  * ms per update of DQN and TD3 with the learners' Adam (torch's ``Adam(fused=True)``) against
+    the plain, unfused one (TD3 timed over whole policy cycles, so the delayed actor step is
+    averaged in);
   * where a DQN update's time goes: replay sample, TD target, forward + loss, backward (timed as
     forward + loss + backward less forward + loss), optimiser step; and the 4-robot ``act``
     (paper mode's per-tick acting) against the bare no-grad forward of the same 4 rows, its floor;
@@ -100,17 +100,11 @@ def ms_per_update(algos: dict, replay: ReplayBuffer, calls: int, rounds: int) ->
 
 
 def bench_updates(name: str, replay: ReplayBuffer, calls: int, rounds: int) -> None:
-    algos = {"ours": make_algorithm(name, None, seed=0, device="cpu"),
-             "torch fused": make_algorithm(name, None, seed=0, device="cpu"),
+    algos = {"fused": make_algorithm(name, None, seed=0, device="cpu"),
              "plain": make_algorithm(name, None, seed=0, device="cpu")}
-    swap_adam(algos["torch fused"], fused=True)
     swap_adam(algos["plain"], fused=False)
-    if name == "dqn":
-        algos["hand"] = make_algorithm(name, {"hand_backward": True}, seed=0, device="cpu")
     ms = ms_per_update(algos, replay, calls, rounds)
-    print(f"{name:5s} update  FusedAdam {ms['ours']:6.3f} ms   Adam(fused=True) {ms['torch fused']:6.3f} ms"
-          f"   Adam {ms['plain']:6.3f} ms"
-          + (f"   FusedAdam, hand_backward {ms['hand']:6.3f} ms" if "hand" in ms else ""))
+    print(f"{name:5s} update  Adam(fused=True) {ms['fused']:6.3f} ms   Adam {ms['plain']:6.3f} ms")
 
 
 def bench_dqn_parts(replay: ReplayBuffer, calls: int, rounds: int) -> None:

@@ -11,7 +11,6 @@ from collections.abc import Sequence
 import torch
 import torch.nn.functional as F
 from torch import nn
-from torch.optim.adam import adam as functional_adam
 
 
 def mlp(in_size: int, hidden_sizes: Sequence[int], out_size: int) -> nn.Sequential:
@@ -71,66 +70,10 @@ class Critic(nn.Module):
         return mlp_forward(self.net, torch.cat([obs, action], dim=1)).squeeze(1)
 
 
-class FusedAdam(torch.optim.Adam):
-    """torch's ``Adam(fused=True)`` with a lean ``step`` and ``zero_grad``.
-
-    At the DQN's sizes torch's ``Adam.step`` spends most of its time around the one fused
-    kernel: its hook and profiler wrapper, option checks and state look-ups
-    (bench/update_bench.py). Once the state exists and every parameter has a gradient, this step
-    hands the same state tensors straight to torch's public functional ``adam(fused=True)``, the
-    function torch's own step ends in; so results, ``state_dict`` and checkpoints are the stock
-    optimiser's, bit for bit (tests/test_learner_networks.py). The first step, which creates the
-    state, and a parameter without a gradient go the stock way. Step hooks are refused.
-    """
-
-    def __init__(self, params, lr: float) -> None:
-        super().__init__(params, lr=lr, fused=True)
-        if len(self.param_groups) != 1:
-            raise ValueError("FusedAdam takes one parameter group")
-        self._params: list[torch.Tensor] = self.param_groups[0]["params"]
-        self.configured_lr = lr
-
-    def set_step_size_fraction(self, fraction: float) -> None:
-        """Steps from now on are ``fraction`` of the configured step size (a decay schedule)."""
-        self.param_groups[0]["lr"] = self.configured_lr * fraction
-
-    @torch.no_grad()
-    def step(self, closure=None):  # noqa: ANN001, ANN201 - torch's signature
-        params, state = self._params, self.state
-        grads = [p.grad for p in params]
-        if closure is not None or len(state) != len(params) or any(g is None for g in grads):
-            return super().step(closure)
-        group = self.param_groups[0]
-        states = [state[p] for p in params]
-        beta1, beta2 = group["betas"]
-        functional_adam(params, grads, [s["exp_avg"] for s in states],
-                        [s["exp_avg_sq"] for s in states], [], [s["step"] for s in states],
-                        fused=True, amsgrad=False, beta1=beta1, beta2=beta2, lr=group["lr"],
-                        weight_decay=0.0, eps=group["eps"], maximize=False)
-        return None
-
-    # torch wraps an optimiser class's step in its hook and profiler wrapper unless the step is
-    # marked as wrapped (what it marks itself); were a torch to ignore the mark, the step would
-    # only be wrapped again: slower, the same result.
-    step.hooked = True  # type: ignore[attr-defined]
-
-    def zero_grad(self, set_to_none: bool = True) -> None:
-        if not set_to_none:
-            super().zero_grad(set_to_none=False)
-            return
-        for p in self._params:
-            p.grad = None
-
-    def register_step_pre_hook(self, hook):  # noqa: ANN001, ANN201
-        raise NotImplementedError("FusedAdam.step runs no hooks")
-
-    register_step_post_hook = register_step_pre_hook
-
-
-def adam(params, lr: float) -> FusedAdam:
-    """The learners' Adam (FusedAdam). bench/update_bench.py times it against torch's
-    ``Adam(fused=True)`` and plain ``Adam``; docs/performance.md has the figures."""
-    return FusedAdam(params, lr)
+def adam(params, lr: float) -> torch.optim.Adam:
+    """The learners' Adam: torch's fused one, one kernel over all the parameters
+    (bench/update_bench.py times it against the plain one)."""
+    return torch.optim.Adam(params, lr=lr, fused=True)
 
 
 @torch.no_grad()

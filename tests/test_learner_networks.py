@@ -1,12 +1,25 @@
-"""The networks' optimiser: FusedAdam must step as torch's ``Adam(fused=True)`` does, bit for
-bit, and resume from its own or torch's Adam state."""
+"""The learners' optimiser is torch's own fused Adam: it resumes bit for bit from its state, and
+every committed model's optimiser state (written by the hand-made FusedAdam it replaced, which
+kept torch's format) still loads and steps."""
 
 import copy
 
+import numpy as np
 import pytest
 import torch
 
-from learner.networks import FusedAdam, QNetwork
+from learner.dqn import DQN
+from learner.networks import QNetwork, adam
+from learner.replay import Batch
+from learner.trainer import load_trained
+from tests.conftest import ROOT
+
+MODELS = sorted(ROOT.glob("models/**/*.pt"))
+
+
+def optimizers(algo) -> list[torch.optim.Optimizer]:
+    """The critic's (TD3) or the Q network's first: the one every update steps."""
+    return [algo.optimizer] if isinstance(algo, DQN) else [algo.critic_optimizer, algo.actor_optimizer]
 
 
 def twin_nets():
@@ -17,67 +30,45 @@ def twin_nets():
     return net, twin
 
 
-def train(pairs, steps, on_step=None):
+def train(pairs, steps):
     obs = torch.randn(100, 31, generator=torch.Generator().manual_seed(1))
     for step in range(steps):
         for model, optimizer in pairs:
             optimizer.zero_grad(set_to_none=True)
             model(obs * (1 + step % 3)).square().mean().backward()
             optimizer.step()
-        if on_step:
-            on_step(step)
 
 
-def assert_close_state(net, opt, twin, twin_opt, **tolerance):
-    for a, b in zip(net.parameters(), twin.parameters(), strict=True):
-        torch.testing.assert_close(a, b, **tolerance)
-    ours, stock = opt.state_dict(), twin_opt.state_dict()
-    assert ours["state"].keys() == stock["state"].keys()
-    for i, state in stock["state"].items():
-        assert ours["state"][i].keys() == state.keys()
-        for key, value in state.items():
-            torch.testing.assert_close(ours["state"][i][key], value, **tolerance)
+def test_the_learners_adam_is_torchs_fused_adam():
+    net, _ = twin_nets()
+    optimizer = adam(net.parameters(), 1e-3)
+    assert type(optimizer) is torch.optim.Adam
+    assert optimizer.defaults["fused"] and optimizer.defaults["lr"] == 1e-3
 
 
-def test_fused_adam_steps_as_torch_adam_bit_for_bit_and_resumes_from_its_state():
+def test_adam_is_deterministic_and_its_state_resumes_bit_for_bit():
     net, twin = twin_nets()
-    opts = {"ours": FusedAdam(net.parameters(), 1e-3),
-            "stock": torch.optim.Adam(twin.parameters(), lr=1e-3, fused=True)}
-    pairs = [(net, opts["ours"]), (twin, opts["stock"])]
-
-    def resume(step):
-        if step == 10:  # a fresh FusedAdam from torch's own state (an older checkpoint's)
-            opts["ours"] = FusedAdam(net.parameters(), 1e-3)
-            opts["ours"].load_state_dict(copy.deepcopy(opts["stock"].state_dict()))
-            pairs[0] = (net, opts["ours"])
-
-    train(pairs, 30, resume)
-    assert_close_state(net, opts["ours"], twin, opts["stock"], rtol=0, atol=0)
-
-
-def test_fused_adam_is_deterministic_and_its_state_resumes_bit_for_bit():
-    net, twin = twin_nets()
-    opt, twin_opt = FusedAdam(net.parameters(), 1e-3), FusedAdam(twin.parameters(), 1e-3)
+    opt, twin_opt = adam(net.parameters(), 1e-3), adam(twin.parameters(), 1e-3)
     train([(net, opt), (twin, twin_opt)], 5)
     saved_net, saved_opt = copy.deepcopy(net.state_dict()), copy.deepcopy(opt.state_dict())
     train([(net, opt)], 7)
     twin.load_state_dict(saved_net)
     twin_opt.load_state_dict(saved_opt)
     train([(twin, twin_opt)], 7)
-    assert_close_state(net, opt, twin, twin_opt, rtol=0, atol=0)
-    assert all(p.grad is not None for p in net.parameters())
-    opt.zero_grad()
-    assert all(p.grad is None for p in net.parameters())
+    for a, b in zip(net.parameters(), twin.parameters(), strict=True):
+        assert torch.equal(a, b)
 
 
-def test_a_parameter_without_a_gradient_steps_as_torch_does_and_hooks_are_refused():
-    net, twin = twin_nets()
-    ours, stock = FusedAdam(net.parameters(), 1e-3), torch.optim.Adam(twin.parameters(), 1e-3,
-                                                                        fused=True)
-    train([(net, ours), (twin, stock)], 3)
-    for model, optimizer in ((net, ours), (twin, stock)):
-        next(model.parameters()).grad = None  # a frozen first layer's weight, say
-        optimizer.step()
-    assert_close_state(net, ours, twin, stock, rtol=0, atol=0)
-    with pytest.raises(NotImplementedError, match="no hooks"):
-        ours.register_step_pre_hook(lambda *_: None)
+@pytest.mark.parametrize("path", MODELS, ids=lambda p: str(p.relative_to(ROOT)))
+def test_a_committed_model_loads_its_optimiser_state_and_learns_on(path):
+    algo = load_trained(path, device="cpu")
+    assert all(opt.state for opt in optimizers(algo))
+    rng = np.random.default_rng(0)
+    obs = torch.from_numpy(rng.normal(size=(8, 31)).astype(np.float32))
+    actions = torch.from_numpy(algo.act(obs.numpy(), explore=True))
+    batch = Batch(obs, actions, torch.ones(8), obs.flip(0), torch.zeros(8, dtype=torch.bool),
+                  torch.zeros(8, dtype=torch.bool))
+    steps = {id(opt): [s["step"].item() for s in opt.state.values()] for opt in optimizers(algo)}
+    algo.update(batch)
+    for opt in optimizers(algo)[:1]:
+        assert [s["step"].item() for s in opt.state.values()] == [n + 1 for n in steps[id(opt)]]
