@@ -4,6 +4,7 @@ processes on a local Ray — killed, continued, failed and redrawn."""
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -18,7 +19,7 @@ from learner.checkpoint import load_checkpoint
 from learner.export import is_export
 from tests.conftest import ROOT, marked_processes, tether
 from tether.study.engine import Unit, reserved_cpus, time_left_s
-from tether.study.results import wilson_interval
+from tether.study.results import read_events, wilson_interval
 from tether.study.spec import StudyError, cells, load_study, matching, parse_study
 
 pytest.importorskip("ray")
@@ -26,6 +27,8 @@ pytest.importorskip("ray")
 METHODS = ("dqn", "ddqn", "ddpg", "td3")
 PAPER_KINDS = ("4r-open", "8r-open", "4r-fail50", "8r-fail50", "4r-cyl2", "4r-gate")
 STUDY_DEADLINE_S = 600.0
+CLUSTER_STUDY = "tests/data/cluster-study.yaml"
+CLUSTER_MARK = "TETHER_TEST_CLUSTER"
 
 
 def test_the_paper_study_lists_24_cells_on_three_seeds_and_every_test_point():
@@ -103,6 +106,12 @@ def test_the_command_line_refuses_a_bad_study_in_one_line(tmp_path):
     assert missing.returncode == 2 and "no study.yaml there" in missing.stderr
 
 
+def test_a_line_of_events_that_two_nodes_garbled_is_skipped(tmp_path):
+    (tmp_path / "events.jsonl").write_text('{"event": "started", "unit": "train a"}\n'
+                                           '{"event": "star{"event": "done"\n{"event": "done"}\n')
+    assert [e["event"] for e in read_events(tmp_path)] == ["started", "done"]
+
+
 def test_wilson_interval_matches_known_values():
     assert wilson_interval(5, 10) == pytest.approx((0.2366, 0.7634), abs=1e-4)
     low, high = wilson_interval(500, 500)
@@ -129,7 +138,7 @@ def test_a_killed_study_continues_without_training_a_cell_twice(tmp_path):
     finally:
         if driver.poll() is None:
             driver.kill()
-    _wait_for(lambda: not _study_processes(out), None, "every process of the study to end")
+    _wait_until_gone(_study_processes, out, "every process of the study")
 
     again = tether("study", "configs/studies/smoke.yaml", "--out", str(out),
                    timeout=STUDY_DEADLINE_S)
@@ -196,6 +205,54 @@ def test_a_failing_cell_is_retried_then_reported_while_the_rest_completes(tmp_pa
     assert "failed: train ddqn-2r-broken" in (out / "report.md").read_text()
 
 
+@pytest.fixture
+def cluster(tmp_path, monkeypatch):
+    """A Ray cluster on loopback: a head with no CPUs, so that every unit runs on one of its two
+    worker nodes of 2 CPUs each (a training unit takes both of a node's). Every process of the
+    cluster, the drivers' and the units' too, carries CLUSTER_MARK: none may outlive it."""
+    from ray.cluster_utils import Cluster
+
+    monkeypatch.setenv(CLUSTER_MARK, str(tmp_path))
+    cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 0, "include_dashboard": False})
+    try:
+        for _ in range(2):
+            cluster.add_node(num_cpus=2)
+        yield cluster
+    finally:
+        cluster.shutdown()
+    _wait_until_gone(lambda path: marked_processes(CLUSTER_MARK, path), tmp_path,
+                     "every process of the cluster")
+
+
+@pytest.mark.timeout(3 * STUDY_DEADLINE_S)  # two study runs; each wait has its own deadline
+def test_a_study_runs_on_the_worker_nodes_of_a_cluster_and_survives_losing_one(cluster, tmp_path):
+    workers = {node.node_id for node in cluster.worker_nodes}
+    whole = tmp_path / "whole"
+    tether("study", CLUSTER_STUDY, "--out", str(whole), "--address", cluster.address,
+           timeout=STUDY_DEADLINE_S)
+    assert {e["node"] for e in _events(whole) if e["event"] == "started"} == workers  # never the head
+
+    lost = tmp_path / "lost"
+    driver = _start_study(CLUSTER_STUDY, lost, "--address", cluster.address)
+    try:
+        # The first cell's node goes away once the cell has a checkpoint: Ray runs the unit
+        # again on the other node, which resumes the run from what the lost one wrote.
+        _wait_for((lost / "cells/ddqn-2r-open/run/checkpoints/episode-00008.pt").is_file,
+                  driver, "the first cell's first checkpoint")
+        node = _started(lost, "train ddqn-2r-open")[0]["node"]
+        cluster.remove_node(next(n for n in cluster.worker_nodes if n.node_id == node),
+                            allow_graceful=False)
+        assert driver.wait(timeout=STUDY_DEADLINE_S) == 0
+    finally:
+        if driver.poll() is None:
+            driver.kill()
+    again = _started(lost, "train ddqn-2r-open")
+    assert len(again) == 2 and again[1]["node"] != node
+    assert "resumed after" in (lost / "cells/ddqn-2r-open/logs/train.log").read_text()
+    assert _measured(lost) == _measured(whole)
+    _wait_until_gone(_study_processes, lost, "every process of the study")
+
+
 def test_a_directory_keeps_one_study(tmp_path):
     first, second = tmp_path / "a.yaml", tmp_path / "b.yaml"
     first.write_text(yaml.safe_dump(_tiny_study()))
@@ -223,8 +280,8 @@ def _tiny_study() -> dict:
     }
 
 
-def _start_study(study: str, out: Path) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "tether", "study", study, "--out", str(out)],
+def _start_study(study: str, out: Path, *args: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "tether", "study", study, "--out", str(out), *args],
                             cwd=ROOT, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL, start_new_session=True)
 
@@ -234,16 +291,48 @@ def _events(out: Path) -> list[dict]:
     return [json.loads(line) for line in path.read_text().splitlines()] if path.exists() else []
 
 
+def _started(out: Path, unit: str) -> list[dict]:
+    return [e for e in _events(out) if e["event"] == "started" and e["unit"] == unit]
+
+
+def _measured(out: Path) -> list[dict]:
+    """The study's result rows without what depends on when and where they were run."""
+    rows = json.loads((out / "results.json").read_text())["rows"]
+    return [{k: v for k, v in row.items() if not k.endswith("wall_s") and k != "test_provenance"}
+            for row in rows]
+
+
 def _study_processes(out: Path) -> list[int]:
     """Processes started for the study in ``out`` (they carry TETHER_STUDY=out)."""
     return marked_processes("TETHER_STUDY", out)
 
 
-def _wait_for(condition, process: subprocess.Popen | None, what: str) -> None:
+def _wait_for(condition, process: subprocess.Popen | None, what: str, explain=str) -> None:
     deadline = time.monotonic() + STUDY_DEADLINE_S
     while not condition():
         if process is not None and process.poll() is not None:
             raise AssertionError(f"the study exited {process.returncode} before {what}")
         if time.monotonic() > deadline:
-            raise AssertionError(f"no sign of {what} within {STUDY_DEADLINE_S:.0f} s")
+            raise AssertionError(f"no sign of {what} within {STUDY_DEADLINE_S:.0f} s{explain()}")
         time.sleep(0.2)
+
+
+def _wait_until_gone(processes, path: Path, what: str) -> None:
+    """Wait for ``processes(path)`` to be none; if some stay, the failure names each with its
+    parent chain, state and CPU time: which level was left behind, and why."""
+    _wait_for(lambda: not processes(path), None, f"{what} to end",
+              lambda: "".join(f"\n  {_describe(pid)}" for pid in processes(path)))
+
+
+def _describe(pid: int) -> str:
+    chain = []
+    while pid > 1:
+        try:
+            stat = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+            command = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()[:120]
+        except OSError:
+            break
+        cpu_s = (int(stat[11]) + int(stat[12])) / os.sysconf("SC_CLK_TCK")
+        chain.append(f"{pid} [{stat[0]}, {cpu_s:.1f} s CPU] {' '.join(command.split())}")
+        pid = int(stat[1])
+    return " <- ".join(chain) + (f" <- {pid}" if pid <= 1 else "")

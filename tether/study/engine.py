@@ -42,6 +42,9 @@ STUDY_ENV = "TETHER_STUDY"
 """Set, to the study directory, in every process a study starts: how to find them all."""
 PROGRESS_EVERY_S = 60.0
 STOP_WAIT_S = 15.0
+LOST_NODE_RETRIES = 3
+"""How many times Ray runs a unit again whose node or worker died under it (a system failure,
+not the unit's: it does not count against the study's ``retries``)."""
 
 
 @dataclass(frozen=True)
@@ -106,8 +109,11 @@ def reserved_cpus(out: Path, unit: Unit) -> int:
 
 
 def run_unit(out: str, unit_args: list[str], log: str) -> dict[str, Any]:
-    """The Ray task: run one unit as a child process group, logging to ``log``."""
-    _event(Path(out), "started", unit=" ".join(unit_args))
+    """The Ray task: run one unit as a child process group, logging to ``log``; its
+    ``started`` event names the Ray node it runs on."""
+    import ray
+
+    _event(Path(out), "started", unit=" ".join(unit_args), node=ray.get_runtime_context().get_node_id())
     Path(log).parent.mkdir(parents=True, exist_ok=True)
     started = time.monotonic()
     with open(log, "a", encoding="utf-8") as sink:
@@ -140,8 +146,8 @@ class _Driver:
 
     def __init__(self, out: Path, study: Study, found: list[Cell], ray: Any) -> None:
         self.out, self.study, self.cells, self.ray = out, study, found, ray
-        self.remote = ray.remote(run_unit)
-        self.total_cpus = max(1, int(ray.cluster_resources().get("CPU", 1)))
+        self.remote = ray.remote(max_retries=LOST_NODE_RETRIES, retry_exceptions=False)(run_unit)
+        self.total_cpus = self._cluster_cpus()
         self.pending: dict[Any, Unit] = {}
         """Submitted to Ray: running, or about to."""
         self.waiting: list[Unit] = []
@@ -194,6 +200,7 @@ class _Driver:
     def _fill(self) -> bool:
         """Submit waiting units, tests first and in cell order, while they fit; False once
         nothing is left to run or wait for."""
+        self.total_cpus = self._cluster_cpus()
         self.waiting.sort(key=lambda u: (u.point is None, self.order[u.cell.name]))
         busy = sum(self._cpus(u) for u in self.pending.values())
         while self.waiting and (not self.pending or busy + self._cpus(self.waiting[0])
@@ -205,6 +212,11 @@ class _Driver:
             self.pending[ref] = unit
             busy += self._cpus(unit)
         return bool(self.pending)
+
+    def _cluster_cpus(self) -> int:
+        """The CPUs of the nodes alive now: a lost node's are no longer counted, a joining
+        node's are."""
+        return max(1, int(self.ray.cluster_resources().get("CPU", 1)))
 
     def _cpus(self, unit: Unit) -> int:
         return min(reserved_cpus(self.out, unit), self.total_cpus)

@@ -15,6 +15,7 @@ resolved training config (``run_config``).
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
@@ -92,8 +93,14 @@ def write_json(path: Path, data: dict[str, Any]) -> None:
 
 
 def read_events(out: Path) -> list[dict[str, Any]]:
+    """The study's events, less any line that does not parse: units on several nodes append
+    to the file, which a shared file system need not keep whole (docs/study.md)."""
     path = out / EVENTS_FILE
-    return [json.loads(line) for line in path.read_text().splitlines()] if path.exists() else []
+    events = []
+    for line in path.read_text().splitlines() if path.exists() else []:
+        with contextlib.suppress(json.JSONDecodeError):
+            events.append(json.loads(line))
+    return events
 
 
 def trained(out: Path, cell: Cell) -> dict[str, Any] | None:
