@@ -28,12 +28,26 @@ def test_packages_import_only_their_own_world(modules, forbidden):
     assert result.stdout.strip() == "[]"
 
 
+ENTRY_POINT = "__main__.py"
+"""`python -m learner` and `python -m sim_server`: programs, never imported, that hand their
+arguments to the one command line; the scan leaves them out, and they may import nothing else."""
+
+
 def upward_imports(package: str, above: tuple[str, ...]) -> list[str]:
     """``file: module`` for each import of a package in ``above`` by a module of ``package``."""
     return [f"{path.relative_to(ROOT)}: {name}"
-            for path in sorted((ROOT / package).rglob("*.py"))
+            for path in sorted((ROOT / package).rglob("*.py")) if path.name != ENTRY_POINT
             for name in sorted(imported_names(path.read_text(encoding="utf-8")))
             if name.split(".")[0] in above]
+
+
+@pytest.mark.parametrize(("package", "command"), [("learner", "learn"), ("sim_server", "sim")])
+def test_python_m_of_a_package_is_its_tether_command_and_imports_only_that(package, command):
+    entry = ROOT / package / ENTRY_POINT
+    assert imported_names(entry.read_text(encoding="utf-8")) == {"sys", "tether.cli", "tether.cli.main"}
+    ran = subprocess.run([sys.executable, "-m", package, "--help"], cwd=ROOT, capture_output=True,
+                         text=True, timeout=60, check=True)
+    assert ran.stdout.startswith(f"usage: tether {command} ")
 
 
 @pytest.mark.parametrize(("package", "above"), [
