@@ -8,6 +8,8 @@ BIN    := $(VENV)/bin
 # meets the pin and sorts above the public 2.13.0, so pip takes it (about 750 MB). Empty, the
 # default, installs the pinned wheel from pip's own index (and its find-links, where set).
 TORCH_INDEX ?=
+# That pin, read from there and installed first and alone, so the rest resolves against it.
+TORCH_PIN := $(shell sed -n 's/.*"\(torch==[^"]*\)".*/\1/p' pyproject.toml)
 # `make run`: train DQN until a checkpoint validates at 95 %, test it, plot, make a video.
 CONFIG ?= configs/dqn-fast.yaml
 
@@ -16,6 +18,7 @@ CONFIG ?= configs/dqn-fast.yaml
 $(BIN)/tether: pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q $(if $(TORCH_INDEX),--extra-index-url $(TORCH_INDEX)) '$(TORCH_PIN)'
 	$(BIN)/python -m pip install -q $(if $(TORCH_INDEX),--extra-index-url $(TORCH_INDEX)) -e '.[dev]'
 	touch $(BIN)/tether
 
