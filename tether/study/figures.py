@@ -132,7 +132,7 @@ def trajectory_panels(out: Path, title: str, panels: list[tuple[str, list[Any]]]
             draw_episode(ax, cylinder=np.stack(episode.cylinder), robots=np.stack(episode.robots),
                          goal=episode.goal, obstacles=episode.obstacles, walls=episode.walls,
                          success_radius_m=success_radius_m, legend=False)
-            ax.set_title(f"{label}: {outcome} after {episode.ticks / 10:.0f} s", fontsize=8)
+            ax.set_title(f"{label}:\n{outcome} after {episode.ticks / 10:.0f} s", fontsize=8)
             ax.tick_params(labelsize=6)
             ax.xaxis.label.set_size(7)
             ax.yaxis.label.set_size(7)
