@@ -43,7 +43,8 @@ class ConfigError(ValueError):
 
 @dataclass(frozen=True)
 class GateCurriculum:
-    """Shrinking gate opening (docs/task.md, Scenarios: 10 m down by 0.5 m every 50 episodes to 4 m)."""
+    """Shrinking gate opening (docs/task.md, Scenarios): ours 10 m down by 0.5 m every 50 episodes
+    to 4 m, since the paper narrows it "progressively" without a schedule."""
 
     enabled: bool = False
     """When on, the gate opening follows this schedule instead of ``episodes.gate_opening_m``."""
