@@ -1,7 +1,7 @@
 # DDPG's fast setting: the fast settings' common part (configs/base/fast.yaml) with 16
 # environments, smaller networks (64-64 instead of the paper's 400-300) updated four times as
 # often as in throughput mode, rewards scaled by 0.1, the TD3 paper's learning rates (1e-3) and
-# 3-step returns; key by key in docs/training.md (The fast DDPG and TD3 settings).
+# 3-step returns; key by key in docs/training.md (The fast recipes, key by key).
 extends: base/fast.yaml
 name: ddpg-fast
 policy: ddpg

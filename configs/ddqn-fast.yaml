@@ -1,5 +1,5 @@
 # DDQN with the fast DQN setting (configs/dqn-fast.yaml); key by key against the paper in
-# docs/training.md (The fast DQN setting).
+# docs/training.md (The fast recipes, key by key) and docs/algorithms/dqn.md.
 extends: dqn-fast.yaml
 name: ddqn-fast
 policy: ddqn

@@ -2,7 +2,7 @@
 # common part (configs/base/fast.yaml: gamma 0.99, which keeps the values from drifting once the
 # policy is good, greedy actions from five checkpoints, the 95 % early stop) in DQN's throughput
 # mode (8 environments, ε decaying 4x faster per update) with a 3x learning rate; key by key
-# against the paper in docs/training.md (The fast DQN setting).
+# against the paper in docs/training.md (The fast recipes, key by key) and docs/algorithms/dqn.md.
 extends: base/fast.yaml
 name: dqn-fast
 policy: dqn
