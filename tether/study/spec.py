@@ -111,8 +111,12 @@ class Estimate:
     """One learning update, ms, per method."""
     test_robot_ticks_per_s: float = 80_000.0
     """A greedy evaluation with many environments per simulator, robot-ticks per second."""
-    episode_length: float = 0.6
-    """Share of ``world.max_ticks`` an episode lasts, on average."""
+    episode_length: float = 0.7
+    """Share of ``world.max_ticks`` a greedy episode (selection, tests) lasts, on average."""
+    train_episode_length: float = 0.95
+    """Share of ``world.max_ticks`` an exploring training episode lasts: most time out."""
+    early_stop_share: float = 0.5
+    """Share of ``episodes.count`` a run with ``training.stop_when`` trains before it stops."""
     launch_s: float = 6.0
     """Starting and stopping the processes of one run."""
 
