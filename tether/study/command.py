@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 from tether.study.spec import StudyError, cells, check_cell_configs, load_study, matching
@@ -23,7 +24,7 @@ def study_command(study_path: Path | None, out: Path | None, *, only: list[str] 
         from tether.study.estimate import measured_scale, plan_lines
 
         scale = measured_scale(out, Path.cwd(), study, found) if out else None
-        print("\n".join(plan_lines(Path.cwd(), study, found, scale)))
+        print("\n".join(plan_lines(Path.cwd(), study, found, scale, os.cpu_count() or 1)))
         return 0
     if out is None:
         raise StudyError("tether study needs --out DIR, the study directory")

@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from tether.lifetime import ending_with_this_process, stop_process_group
-from tether.study.estimate import cell_config, estimate_s, measured_scale
+from tether.study.estimate import estimate_s, measured_scale, unit_cpus
 from tether.study.results import (
     EVENTS_FILE,
     FAILED_FILE,
@@ -102,10 +102,8 @@ def run_study(study_path: Path, out: Path, only: list[str] | None = None,
 
 
 def reserved_cpus(out: Path, unit: Unit) -> int:
-    """The CPUs a unit's task reserves: for training one for the learner and one for each
-    simulator (the learner updates while they step); one for a test, whose learner and
-    simulator take strict turns."""
-    return 1 if unit.point is not None else 1 + cell_config(out, unit.cell).sims.processes
+    """The CPUs a unit's task reserves (tether.study.estimate.unit_cpus)."""
+    return unit_cpus(out, unit.cell, unit.point)
 
 
 def run_unit(out: str, unit_args: list[str], log: str) -> dict[str, Any]:

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from learner.atomic import write_text_atomically
-from tether.study import caveats, curves, figures, findings, paper_diff
+from tether.study import caveats, cost, curves, figures, findings, paper_diff
 from tether.study.estimate import cell_config
 from tether.study.results import cell_dir, read_json
 from tether.study.spec import KIND_PATTERN, Cell, Study, cells
@@ -64,6 +64,7 @@ def write_report(out: Path, study: Study, results: dict[str, Any]) -> None:
             lines += ["", *_trajectories(out, study, found, name, experiment, results["rows"])]
         lines.append("")
     lines += ["## Training curves", "", *curves.training_curves(out, study, found)]
+    lines += cost.table(results["cost"])
     lines += _cell_table(found, results["cells"])
     lines += _provenance(results)
     write_text_atomically(out / REPORT_FILE, "\n".join(lines) + "\n")

@@ -10,7 +10,8 @@ killed at any moment keeps everything finished and nothing half-written:
 ``results.json`` and ``results.csv`` are gathered from those files (``gather``); a study
 re-run reads the same files, so nothing finished is done twice. ``results.json`` also pools each
 test point over its training seeds (``points``: tether.study.statistics) and names every cell's
-resolved training config (``run_config``).
+resolved training config (``run_config``), and what the units took against the estimate
+(``cost``: tether.study.cost).
 """
 
 from __future__ import annotations
@@ -133,8 +134,12 @@ def gather(out: Path, study: Study, found: list[Cell]) -> dict[str, Any]:
             result = tested(out, cell, point)
             if result is not None:
                 rows.append(_row(cell, point, experiments, training, result))
-    return {"study": study.name, "provenance": provenance(), "cells": cells, "rows": rows,
-            "points": pool_points(rows, published(paper_numbers(out, study)))}
+    from tether.study.cost import cost  # cost reads this module's unit files
+
+    origin = provenance()
+    return {"study": study.name, "provenance": origin, "cells": cells, "rows": rows,
+            "points": pool_points(rows, published(paper_numbers(out, study))),
+            "cost": cost(out, study, found, origin["machine"]["cores"])}
 
 
 def run_config(out: Path, cell: Cell) -> dict[str, Any]:
