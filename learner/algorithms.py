@@ -11,9 +11,8 @@ The server drives any of them the same way::
     if len(replay) >= algo.config.learning_starts:
         algo.update(replay.sample(algo.config.batch_size, rng))
 
-DDQN and DDPG are not classes of their own but settings of DQN and TD3 (as Stable-Baselines3 makes
-DDPG a TD3 setting): the name fixes those settings, and a config that contradicts them is refused
-rather than silently changed.
+The names, and the settings each fixes, are learner.registry's; a config that contradicts a name's
+settings is refused rather than silently changed.
 """
 
 from __future__ import annotations
@@ -24,11 +23,10 @@ from typing import Any, Literal, Protocol
 import numpy as np
 import torch
 
-from learner.dqn import DQN, DQNConfig
 from learner.ensemble import CheckpointEnsemble
+from learner.registry import lookup
 from learner.replay import Batch
 from learner.spaces import ActionSpace
-from learner.td3 import DDPG_SETTINGS, TD3, TD3Config
 from protocol.schema import SchemaError, from_dict
 
 Device = Literal["auto", "cpu", "cuda"]
@@ -72,19 +70,12 @@ class Algorithm(Protocol):
         ...
 
 
-_ALGORITHMS: dict[str, tuple[type, type, dict[str, Any]]] = {
-    "dqn": (DQN, DQNConfig, {"double": False}),
-    "ddqn": (DQN, DQNConfig, {"double": True}),
-    "ddpg": (TD3, TD3Config, DDPG_SETTINGS),
-    "td3": (TD3, TD3Config, {}),
-}
-ALGORITHMS = frozenset(_ALGORITHMS)
-
-
 def default_config(name: str, overrides: Mapping[str, Any] | None = None) -> Any:
     """The config of algorithm ``name``: its defining settings, then ``overrides`` (plain data,
     checked like YAML). Overriding a defining setting with another value is an error."""
-    _, config_cls, settings = _lookup(name)
+    registration = lookup(name)
+    _, config_cls = registration.load()
+    settings = registration.defining
     config = from_dict(config_cls, {**settings, **(overrides or {})})
     _check_settings(name, config, settings)
     return config
@@ -92,12 +83,14 @@ def default_config(name: str, overrides: Mapping[str, Any] | None = None) -> Any
 
 def make_algorithm(
     name: str,
-    config: Mapping[str, Any] | DQNConfig | TD3Config | None = None,
+    config: Any = None,
     seed: int = 0,
     device: Device = "auto",
 ) -> Algorithm:
-    """Build algorithm ``name`` from plain overrides or a ready config, seeded, on ``device``."""
-    algorithm_cls, config_cls, settings = _lookup(name)
+    """Build algorithm ``name`` from plain overrides (a Mapping) or a ready config, seeded, on ``device``."""
+    registration = lookup(name)
+    algorithm_cls, config_cls = registration.load()
+    settings = registration.defining
     if config is None or isinstance(config, Mapping):
         config = default_config(name, config)
     elif not isinstance(config, config_cls):
@@ -118,13 +111,7 @@ def resolve_device(device: Device) -> torch.device:
     return torch.device(device)
 
 
-def _lookup(name: str) -> tuple[type, type, dict[str, Any]]:
-    if name not in _ALGORITHMS:
-        raise SchemaError(f"algorithm: {name!r} is not one of {', '.join(sorted(ALGORITHMS))}")
-    return _ALGORITHMS[name]
-
-
-def _check_settings(name: str, config: Any, settings: dict[str, Any]) -> None:
+def _check_settings(name: str, config: Any, settings: Mapping[str, Any]) -> None:
     for key, value in settings.items():
         if getattr(config, key) != value:
             raise SchemaError(f"{key}: {name} means {key}={value!r}, got {getattr(config, key)!r}")

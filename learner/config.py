@@ -17,6 +17,7 @@ from urllib.parse import urlsplit
 
 import yaml
 
+from learner.registry import REGISTERED
 from learner.run_dir import CONFIG_FILE
 from protocol.schema import SchemaError, from_dict, to_dict
 from protocol.world import (
@@ -28,9 +29,8 @@ from protocol.world import (
     WorldSettings,
 )
 
-LEARNING_POLICIES = ("dqn", "ddqn", "ddpg", "td3")
-"""The algorithms of learner.algorithms by name (its registry; a test keeps the two the same).
-Named here too because loading a config must not import torch."""
+LEARNING_POLICIES = tuple(REGISTERED)
+"""The algorithms by name, as learner.registry holds them when a config is first loaded."""
 PolicyName = Literal[("random", "baseline", *LEARNING_POLICIES)]
 CONFIG_EXTENDS = "extends"
 """A config file's key naming the file it overrides, relative to itself."""

@@ -6,7 +6,7 @@ TD3 (Fujimoto et al. 2018) fixes DDPG's overestimation with three changes, each 
      ``target_noise_clip`` before it is valued;
   3. delayed policy updates: the actor and all targets move every ``policy_delay`` critic steps.
 DDPG (Lillicrap et al. 2016) is the same update with ``n_critics=1, target_noise=0,
-policy_delay=1`` (``DDPG_SETTINGS``), as SB3 builds it.
+policy_delay=1`` (its registration, learner.registry), as SB3 builds it.
 
 Actions live in the actor's range [-1, 1]² and noise scales are fractions of that (as Fujimoto's
 ``max_action * noise``); ``ContinuousWheelActions`` turns them into cm/s. A time-out is not terminal
@@ -34,8 +34,6 @@ ACTION_SIZE = 2
 LEARNING_RATES = {"paper": (1e-4, 1e-4), "td3": (1e-3, 1e-3), "ddpg": (1e-4, 1e-3)}
 """(actor, critic) Adam step sizes: the study's, the TD3 paper's own (Fujimoto et al. 2018), and
 the DDPG paper's (Lillicrap et al. 2016), whose critic learns ten times faster than its actor."""
-DDPG_SETTINGS = {"n_critics": 1, "target_noise": 0.0, "policy_delay": 1}
-"""What makes a TD3Config a DDPG one."""
 
 
 @dataclass(frozen=True)

@@ -5,16 +5,21 @@ replay.add_batch -> update once the memory holds learning_starts. The toy enviro
 only the wheel-speed changes, so they also check that the action spaces say what they mean.
 """
 
+import ast
+
 import numpy as np
 import pytest
 import torch
 
-from learner.algorithms import ALGORITHMS, default_config, make_algorithm, resolve_device
+from learner import registry
+from learner.algorithms import default_config, make_algorithm, resolve_device
 from learner.config import LEARNING_POLICIES
 from learner.dqn import DQN, DQNConfig
 from learner.replay import ReplayBuffer
 from learner.td3 import TD3, TD3Config
 from protocol.schema import SchemaError
+from tests.conftest import ROOT
+from tests.toy_algorithm import Toy, ToyConfig
 
 # as the learner runs (docs/performance.md, Probes behind the design: the simulator needs the other core)
 torch.set_num_threads(1)
@@ -129,8 +134,8 @@ def test_policy_methods_drive_the_action_to_the_optimum_of_a_bandit(name):
 
 
 def test_registry_names_and_defining_settings():
-    assert sorted(ALGORITHMS) == ["ddpg", "ddqn", "dqn", "td3"] == sorted(LEARNING_POLICIES)
-    algos = {name: make_algorithm(name, None, seed=0, device="cpu") for name in ALGORITHMS}
+    assert sorted(LEARNING_POLICIES) == ["ddpg", "ddqn", "dqn", "td3"]
+    algos = {name: make_algorithm(name, None, seed=0, device="cpu") for name in LEARNING_POLICIES}
     assert isinstance(algos["dqn"], DQN) and not algos["dqn"].config.double
     assert isinstance(algos["ddqn"], DQN) and algos["ddqn"].config.double
     assert isinstance(algos["td3"], TD3) and algos["td3"].config == TD3Config()
@@ -140,6 +145,43 @@ def test_registry_names_and_defining_settings():
     for algo in algos.values():
         assert algo.learn_steps == 0 and isinstance(algo.exploration(), float)
         assert set(algo.state_dict()) >= {"learn_steps", "rng"}
+
+
+def test_the_registry_is_the_only_list_of_the_learning_methods():
+    assert tuple(registry.REGISTERED) == LEARNING_POLICIES
+    names = set(LEARNING_POLICIES)
+    listing = []
+    for path in sorted(p for package in ("learner", "protocol", "sim_server", "tether", "examples")
+                       for p in (ROOT / package).rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, (ast.Tuple, ast.List, ast.Set)) and names <= {
+                    e.value for e in node.elts if isinstance(e, ast.Constant)}:
+                listing.append(f"{path.relative_to(ROOT)}:{node.lineno}")
+    assert listing == []  # learner/registry.py names each in its own register() call
+
+
+@pytest.fixture
+def toy():
+    """The tests' toy method registered as two names, for this test only."""
+    registry.register("toy", "tests.toy_algorithm:Toy", "tests.toy_algorithm:ToyConfig")
+    registry.register("toy-greedy", "tests.toy_algorithm:Toy", "tests.toy_algorithm:ToyConfig",
+                      {"greedy_only": True})
+    yield
+    registry.unregister("toy")
+    registry.unregister("toy-greedy")
+
+
+def test_an_algorithm_is_one_module_and_one_registration(toy):
+    algo = make_algorithm("toy", {"action": 2}, seed=7, device="cpu")
+    assert isinstance(algo, Toy) and algo.config == ToyConfig(action=2) and algo.seed == 7
+    assert list(algo.act(np.zeros((3, 31), dtype=np.float32), explore=True)) == [2, 2, 2]
+    assert make_algorithm("toy-greedy").config.greedy_only
+    with pytest.raises(SchemaError, match="toy-greedy means greedy_only=True"):
+        make_algorithm("toy-greedy", {"greedy_only": False})
+    with pytest.raises(ValueError, match="registered already"):
+        registry.register("dqn", "tests.toy_algorithm:Toy", "tests.toy_algorithm:ToyConfig")
+    with pytest.raises(SchemaError, match="toy, toy-greedy"):
+        make_algorithm("sac")
 
 
 def test_configs_come_as_overrides_or_dataclasses_and_contradictions_are_refused():

@@ -7,9 +7,10 @@ import pytest
 import torch
 
 from learner import atomic
-from learner.algorithms import ALGORITHMS, make_algorithm
+from learner.algorithms import make_algorithm
 from learner.atomic import StorageError
 from learner.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from learner.config import LEARNING_POLICIES
 from learner.replay import ReplayBuffer
 from protocol.schema import to_dict
 
@@ -33,7 +34,7 @@ def trained(name: str, seed: int):
     return algo, replay
 
 
-@pytest.mark.parametrize("name", sorted(ALGORITHMS))
+@pytest.mark.parametrize("name", sorted(LEARNING_POLICIES))
 def test_a_loaded_checkpoint_acts_and_learns_exactly_as_the_saved_one(name, tmp_path):
     saved, replay = trained(name, seed=0)
     path = tmp_path / "model.pt"

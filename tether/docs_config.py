@@ -139,12 +139,12 @@ def table(entries: list[tuple[str, str, str, str]]) -> str:
 
 def render() -> str:
     """The whole page."""
-    from learner.algorithms import _ALGORITHMS
     from learner.config import ExperimentConfig
     from learner.dqn import DQNConfig
+    from learner.registry import REGISTERED
     from learner.td3 import TD3Config
 
-    fixed = {name: settings for name, (_, _, settings) in _ALGORITHMS.items()}
+    fixed = {name: registration.defining for name, registration in REGISTERED.items()}
     run = first_line(ExperimentConfig.__doc__)
     parts = [HEADER, f"## The run\n\n{run}\n\n" + table(rows(ExperimentConfig, ""))]
     for title, cls, names in (("DQN and DDQN", DQNConfig, ("dqn", "ddqn")),
