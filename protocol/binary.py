@@ -25,7 +25,7 @@ import numpy as np
 from protocol.arrays import DTYPES, ArrayError, all_finite_f4, bools_ok, describe, pack_array
 from protocol.errors import MAX_ENVS, MAX_SEQ, ProtocolError, check_int
 from protocol.messages import OBS_SIZE, SPOKEN_VERSIONS, Act, EnvStatus, Step, filler
-from protocol.world import MAX_ROBOTS_PER_ENV, EpisodeSpec
+from protocol.world import MAX_ROBOTS_PER_ENV, SCENARIOS, EpisodeSpec
 
 VERSION = 2
 STEP_KIND, ACT_KIND = 0x53, 0x41  # "S", "A"
@@ -34,9 +34,7 @@ STEP_HEADER = struct.Struct("<HHIQIII")
 ACT_HEADER = struct.Struct("<HHIQI")
 """version, kind, action rows, seq, resets."""
 RESET = struct.Struct("<QddIIII")
-"""seed, gate_opening_m, failure_max_fraction, env, robots, obstacles, scenario."""
-SCENARIOS = ("open", "cylinders", "gate")
-"""A reset's scenario by its number on the wire."""
+"""seed, gate_opening_m, failure_max_fraction, env, robots, obstacles, scenario (its place in SCENARIOS)."""
 
 ENVS, ROWS, OBSTACLES, WALLS = range(4)
 _F4, _I4, _U1, _B1 = (DTYPES[code] for code in ("<f4", "<i4", "|u1", "|b1"))

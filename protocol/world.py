@@ -11,7 +11,10 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
-Scenario = Literal["open", "cylinders", "gate"]
+SCENARIOS = ("open", "cylinders", "gate")
+"""Every scenario by name: the one list (the simulator's plug-ins, the CLI, the envs and the study read
+it). A name's place is its number on the v2 wire, so a new scenario is appended."""
+Scenario = Literal[SCENARIOS]
 
 #: Smallest gate opening, four cylinder diameters (docs/task.md, Scenarios).
 GATE_MIN_OPENING_M = 4.0

@@ -8,7 +8,7 @@ from dataclasses import fields
 import numpy as np
 import pytest
 
-from protocol.world import EpisodeSpec, WorldSettings
+from protocol.world import SCENARIOS, EpisodeSpec, WorldSettings
 from sim_server.layout import (
     CYLINDER_START_X_M,
     CYLINDER_START_Y_M,
@@ -148,7 +148,7 @@ def test_failures_are_drawn_within_spec(robots, fraction):
 
 
 def test_registry_knows_every_scenario_and_refuses_unknown_ones():
-    assert set(scenario_names()) == {"open", "cylinders", "gate"}
+    assert set(scenario_names()) == set(SCENARIOS) == {"open", "cylinders", "gate"}
     assert get_scenario("gate").name == "gate"
     with pytest.raises(ValueError, match="unknown scenario 'maze'"):
         get_scenario("maze")

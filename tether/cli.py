@@ -17,7 +17,7 @@ from learner.config import ConfigError, ExperimentConfig, load_config, parse_yam
 from learner.run_dir import CONFIG_FILE, MESSAGE_LOG_FILE, new_run_dir
 from protocol.log import MessageLogError
 from protocol.messages import PROTOCOL_VERSIONS
-from protocol.world import MAX_ATTACHED_ROBOTS
+from protocol.world import MAX_ATTACHED_ROBOTS, SCENARIOS
 from tether.extras import extra_for
 from tether.launch import LaunchError
 from tether.lifetime import unwind_on_sigterm
@@ -140,7 +140,7 @@ def _parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--episodes", type=_count, default=100)
     evaluate.add_argument("--robots", type=int, default=4,
                           help=f"robots on the cylinder, 1 … {MAX_ATTACHED_ROBOTS}")
-    evaluate.add_argument("--scenario", choices=["open", "cylinders", "gate"], default="open")
+    evaluate.add_argument("--scenario", choices=SCENARIOS, default="open")
     evaluate.add_argument("--obstacles", type=int, default=None, help="cylinders scenario: discs")
     evaluate.add_argument("--gate-opening", type=float, default=None, help="gate scenario: width, m")
     evaluate.add_argument("--failures", type=float, default=0.0, help="max share of robots failing")

@@ -2,9 +2,10 @@
 
 As in VMAS's ``BaseScenario``, the framework owns the episode's lifecycle (seeding, the
 cylinder, the goal, the robots, failures, stepping) and a scenario only describes what it adds
-to the arena: static discs and boxes, drawn from the episode's generator. A new scenario is one
-new module in this package that subclasses ``Scenario`` and decorates it with ``@register``
-(and its name added to ``protocol.world.Scenario``, the wire type that names it).
+to the arena: static discs and boxes, drawn from the episode's generator, and what of them a
+centralised critic's global state shows (tether.envs.state). A new scenario is one new module in
+this package that subclasses ``Scenario`` and decorates it with ``@register``, its name appended
+to ``protocol.world.SCENARIOS``, the wire's list of names.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from typing import ClassVar, NamedTuple
 
 import numpy as np
 
+from protocol.world import SCENARIOS as NAMES
 from protocol.world import EpisodeSpec
 
 
@@ -52,13 +54,23 @@ class Scenario(ABC):
         function of the seed). Nothing may overlap ``keep_clear``, the cylinder and robots' start.
         """
 
+    def state_bounds(self, spec: EpisodeSpec) -> tuple[list[float], list[float]]:
+        """Low and high of each value this scenario adds to the global state: none unless it says."""
+        return [], []
+
+    def state(self, placed: Statics) -> np.ndarray:
+        """Those values for an episode whose statics were ``placed`` (border walls left out)."""
+        return np.empty(0)
+
 
 SCENARIOS: dict[str, Scenario] = {}
 """Every registered scenario, by name."""
 
 
 def register(cls: type[Scenario]) -> type[Scenario]:
-    """Class decorator: make ``cls`` selectable by its ``name``."""
+    """Class decorator: make ``cls`` selectable by its ``name``, one of the wire's."""
+    if cls.name not in NAMES:
+        raise ValueError(f"scenario {cls.name!r} is not one of protocol.world.SCENARIOS: {', '.join(NAMES)}")
     if cls.name in SCENARIOS:
         raise ValueError(f"scenario {cls.name!r} is registered twice")
     SCENARIOS[cls.name] = cls()

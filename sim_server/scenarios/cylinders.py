@@ -7,6 +7,7 @@ import math
 import numpy as np
 
 from protocol.world import EpisodeSpec
+from sim_server.physics import ARENA_HALF_LENGTH_M, ARENA_HALF_WIDTH_M
 from sim_server.scenarios.base import Disc, Scenario, Statics, register, statics
 
 OBSTACLE_RADIUS_M = 0.5
@@ -36,3 +37,11 @@ class Cylinders(Scenario):
             if math.hypot(x - keep_clear.x, y - keep_clear.y) >= keep_clear.radius + OBSTACLE_RADIUS_M:
                 discs.append((x, y, OBSTACLE_RADIUS_M))
         return statics(discs, [])
+
+    def state_bounds(self, spec: EpisodeSpec) -> tuple[list[float], list[float]]:
+        """Each disc's centre x, y (its radius is always the same)."""
+        return ([-ARENA_HALF_LENGTH_M, -ARENA_HALF_WIDTH_M] * spec.obstacles,
+                [ARENA_HALF_LENGTH_M, ARENA_HALF_WIDTH_M] * spec.obstacles)
+
+    def state(self, placed: Statics) -> np.ndarray:
+        return placed.discs[:, :2].reshape(-1)

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from protocol.world import EpisodeSpec
-from sim_server.physics import ARENA_HALF_WIDTH_M
+from sim_server.physics import ARENA_HALF_LENGTH_M, ARENA_HALF_WIDTH_M
 from sim_server.scenarios.base import Disc, Scenario, Statics, register, statics
 
 GATE_THICKNESS_M = 0.5
@@ -39,3 +41,21 @@ class Gate(Scenario):
         boxes = [(x, (low + high) / 2.0, half_thickness, (high - low) / 2.0, 0.0)
                  for low, high in spans if high > low]
         return statics([], boxes)
+
+    def state_bounds(self, spec: EpisodeSpec) -> tuple[list[float], list[float]]:
+        """The wall's centre x, the opening's lower and upper edge y; a 10 m gate has no wall, so
+        its x reads 0 and the opening spans the arena."""
+        return ([-ARENA_HALF_LENGTH_M, -ARENA_HALF_WIDTH_M, -ARENA_HALF_WIDTH_M],
+                [ARENA_HALF_LENGTH_M, ARENA_HALF_WIDTH_M, ARENA_HALF_WIDTH_M])
+
+    def state(self, placed: Statics) -> np.ndarray:
+        """From the boxes: one below the opening (it starts at the arena's lower border), one
+        above it; either may be absent."""
+        low, high, x = -ARENA_HALF_WIDTH_M, ARENA_HALF_WIDTH_M, 0.0
+        for cx, cy, _, half_h, _ in placed.boxes.tolist():
+            x = cx
+            if math.isclose(cy - half_h, -ARENA_HALF_WIDTH_M, abs_tol=1e-4):
+                low = cy + half_h
+            else:
+                high = cy - half_h
+        return np.array([x, low, high])

@@ -8,11 +8,12 @@ Everything comes from the Steps the simulator sends (no extra Box2D reads), in t
 | 2, 3, 4 | cylinder x, y, angle | m, rad |
 | 5 | episode time: tick / max_ticks | 0 … 1 |
 | 6 + 6i … 11 + 6i | robot i: x, y, heading, left and right wheel speed, alive (1/0) | m, rad, cm/s |
-| then, cylinders | each static disc: x, y (radius always 0.5 m) | m |
-| then, gate | the wall's centre x, the opening's lower and upper edge y | m |
+| then | the scenario's own (its plug-in's ``state``): see below | m |
 
+cylinders adds each static disc's x, y (radius always 0.5 m); gate the wall's centre x and the
+opening's lower and upper edge y (a 10 m gate has no wall: x reads 0, the opening spans -5 … 5 m);
 so its size is 6 + 6·robots, plus 2·obstacles for ``cylinders`` and 3 for ``gate`` (``open``
-adds nothing). A gate of 10 m has no wall: its x reads 0 and the opening spans -5 … 5 m.
+adds nothing).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import numpy as np
 from gymnasium import spaces
 
 from sim_server.physics import ARENA_HALF_LENGTH_M, ARENA_HALF_WIDTH_M, WHEEL_SPEED_MAX_CM_S
+from sim_server.scenarios import Statics, get_scenario
 from tether.envs.config import WorldConfig
 
 X, Y = ARENA_HALF_LENGTH_M, ARENA_HALF_WIDTH_M
@@ -42,13 +44,8 @@ def _bounds(config: WorldConfig) -> tuple[list[float], list[float]]:
     pi, wheel = math.pi, WHEEL_SPEED_MAX_CM_S
     low = [-X, -Y, -X, -Y, -pi, 0.0] + [-X, -Y, -pi, -wheel, -wheel, 0.0] * config.robots
     high = [X, Y, X, Y, pi, 1.0] + [X, Y, pi, wheel, wheel, 1.0] * config.robots
-    if config.scenario == "cylinders":
-        low += [-X, -Y] * config.obstacles
-        high += [X, Y] * config.obstacles
-    elif config.scenario == "gate":
-        low += [-X, -Y, -Y]
-        high += [X, Y, Y]
-    return low, high
+    scenario_low, scenario_high = get_scenario(config.scenario).state_bounds(config.spec(env=0, seed=0))
+    return low + scenario_low, high + scenario_high
 
 
 def world_state(config: WorldConfig, *, goal: np.ndarray, cylinder: np.ndarray, tick: int,
@@ -56,22 +53,6 @@ def world_state(config: WorldConfig, *, goal: np.ndarray, cylinder: np.ndarray, 
                 discs: np.ndarray, boxes: np.ndarray) -> np.ndarray:
     """The vector of the table above from one world's slice of a Step (and its statics)."""
     robots = np.concatenate([robot_pose, wheels, alive[:, None]], axis=1)
-    parts = [goal, cylinder, [tick / config.world.max_ticks], robots.reshape(-1)]
-    if config.scenario == "cylinders":
-        parts.append(discs[:, :2].reshape(-1))
-    elif config.scenario == "gate":
-        parts.append(_gate(boxes))
-    return np.concatenate(parts, dtype=np.float32)
-
-
-def _gate(boxes: np.ndarray) -> np.ndarray:
-    """(wall x, opening low y, opening high y) from the gate's boxes: one below the opening
-    (it starts at the arena's lower border), one above it; either may be absent."""
-    low, high, x = -Y, Y, 0.0
-    for cx, cy, _, half_h, _ in boxes.tolist():
-        x = cx
-        if math.isclose(cy - half_h, -Y, abs_tol=1e-4):
-            low = cy + half_h
-        else:
-            high = cy - half_h
-    return np.array([x, low, high])
+    scenario = get_scenario(config.scenario).state(Statics(discs, boxes))
+    return np.concatenate([goal, cylinder, [tick / config.world.max_ticks], robots.reshape(-1), scenario],
+                          dtype=np.float32)
