@@ -16,7 +16,7 @@ import torch
 from learner.algorithms import make_algorithm
 from learner.angles import OBS_ANGLES
 from learner.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from learner.export import export_model
+from learner.export import export_model, is_export
 from learner.onnx_export import export_onnx_file
 from learner.onnx_policy import OnnxPolicy
 from learner.trainer import load_trained
@@ -177,3 +177,14 @@ def test_eval_refuses_an_onnx_policy_that_is_not_a_model(tmp_path):
     assert result.returncode == 2 and "not a readable ONNX model" in result.stderr
     both = tether("eval", "--policy", f"onnx:{bogus}", "--checkpoint", str(DQN_MODEL), check=False)
     assert both.returncode == 2 and "give one" in both.stderr
+
+
+def test_the_committed_study_models_are_the_trained_cells_exports():
+    """models/study/ holds one export per trained cell of docs/study/results.json, each small
+    enough for git."""
+    cells = json.loads((ROOT / "docs/study/results.json").read_text())["cells"]
+    trained = {name for name, cell in cells.items() if cell["status"] == "trained"}
+    models = {path.stem: path for path in (ROOT / "models/study").glob("*.pt")}
+    assert trained and set(models) == trained
+    for path in models.values():
+        assert is_export(load_checkpoint(path)) and path.stat().st_size <= EXPORT_MAX_BYTES

@@ -14,7 +14,8 @@ from learner.replay import Batch
 from learner.trainer import load_trained
 from tests.conftest import ROOT
 
-MODELS = sorted(ROOT.glob("models/**/*.pt"))
+MODELS = sorted(ROOT.glob("models/*.pt"))
+"""The committed training checkpoints; models/study/ holds exports, which keep no optimiser."""
 
 
 def optimizers(algo) -> list[torch.optim.Optimizer]:
