@@ -14,10 +14,6 @@ DOCS = ROOT / "docs"
 PAGES = sorted([ROOT / "README.md", *DOCS.rglob("*.md")])
 MAX_LINES = 600
 MAX_COMMITS = 20
-PENDING_LINES = {"docs/protocol.md": "611 lines; another change is editing it"}
-PENDING_COMMITS = {"docs/reliability.md": "cites 10 commits; another change is editing it"}
-"""User pages still to bring within a budget, each with why it is not done yet: left out of that
-budget's test until fixed, then taken off the list (with them the user pages cite 17 commits)."""
 
 FENCE = re.compile(r"^(```|~~~).*?^\1", re.M | re.S)
 INLINE_CODE = re.compile(r"`[^`\n]*`")
@@ -27,11 +23,9 @@ HTML_ANCHOR = re.compile(r"<a\s+(?:id|name)=\"([^\"]+)\"")
 COMMIT_WORD = re.compile(r"(?<![\w/.\-])[0-9a-f]{7,40}(?![\w/\-])")
 
 
-def user_pages(pending: dict[str, str]) -> list[Path]:
-    """README and the reference pages, docs/*.md and docs/algorithms/*.md (not the notes), less
-    the ``pending`` ones."""
-    pages = [ROOT / "README.md", *DOCS.glob("*.md"), *(DOCS / "algorithms").glob("*.md")]
-    return sorted(p for p in pages if rel(p) not in pending)
+def user_pages() -> list[Path]:
+    """README and the reference pages, docs/*.md and docs/algorithms/*.md (not the notes)."""
+    return sorted([ROOT / "README.md", *DOCS.glob("*.md"), *(DOCS / "algorithms").glob("*.md")])
 
 
 def rel(path: Path) -> str:
@@ -89,7 +83,7 @@ def test_the_link_checker_sees_files_and_anchors(tmp_path):
     assert [b.split(":")[0] for b in broken_links(page)] == ["missing.md", "a.md#nowhere", "#nowhere"]
 
 
-@pytest.mark.parametrize("page", [p for p in user_pages(PENDING_LINES) if p.name != "README.md"], ids=rel)
+@pytest.mark.parametrize("page", [p for p in user_pages() if p.name != "README.md"], ids=rel)
 def test_user_page_is_at_most_600_lines(page):
     lines = len(page.read_text(encoding="utf-8").splitlines())
     assert lines <= MAX_LINES, (f"{rel(page)} has {lines} lines (at most {MAX_LINES}): split it, and "
@@ -112,13 +106,8 @@ def commits_cited(pages: list[Path]) -> dict[str, list[str]]:
 
 @pytest.mark.skipif(not (ROOT / ".git").exists(), reason="needs the git history to tell commits from hex")
 def test_user_pages_cite_at_most_20_commits():
-    cited = commits_cited(user_pages(PENDING_COMMITS))
+    cited = commits_cited(user_pages())
     listing = "\n".join(f"  {c}: {', '.join(pages)}" for c, pages in sorted(cited.items()))
     assert len(cited) <= MAX_COMMITS, (f"the user pages cite {len(cited)} commits (at most "
                                        f"{MAX_COMMITS}): keep commits to provenance tables, the rest "
                                        f"in docs/notes/\n{listing}")
-
-
-def test_pending_pages_exist():
-    gone = [p for p in {**PENDING_LINES, **PENDING_COMMITS} if not (ROOT / p).exists()]
-    assert gone == [], "take a page that is gone off PENDING_LINES / PENDING_COMMITS"
