@@ -100,6 +100,23 @@ def tether(*args: str, timeout: float = 120.0, check: bool = True) -> subprocess
     return result
 
 
+POLL_S = 0.2
+"""How often a wait looks again; each wait ends at its deadline or its event, whichever first."""
+
+
+def wait_for(condition, process: subprocess.Popen | None, what: str, deadline_s: float,
+             explain=str) -> None:
+    """Return once ``condition()`` holds; fail if ``process`` exits first or ``deadline_s``
+    passes, saying ``what`` was awaited (and ``explain()``, what was seen)."""
+    deadline = time.monotonic() + deadline_s
+    while not condition():
+        if process is not None and process.poll() is not None:
+            raise AssertionError(f"{process.args[:4]} exited {process.returncode} before {what}")
+        if time.monotonic() > deadline:
+            raise AssertionError(f"no sign of {what} within {deadline_s:.0f} s{explain()}")
+        time.sleep(POLL_S)
+
+
 def wait_for_file(path: Path, process: subprocess.Popen, timeout: float = 30.0) -> str:
     """The content of ``path`` once a child has written it; fails if the child dies first."""
     deadline = time.monotonic() + timeout

@@ -8,7 +8,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -17,7 +16,7 @@ import yaml
 
 from learner.checkpoint import load_checkpoint
 from learner.export import is_export
-from tests.conftest import ROOT, marked_processes, tether
+from tests.conftest import ROOT, marked_processes, tether, wait_for
 from tether.study.engine import Unit, reserved_cpus, time_left_s
 from tether.study.results import read_events, wilson_interval
 from tether.study.spec import StudyError, cells, load_study, matching, parse_study
@@ -308,13 +307,7 @@ def _study_processes(out: Path) -> list[int]:
 
 
 def _wait_for(condition, process: subprocess.Popen | None, what: str, explain=str) -> None:
-    deadline = time.monotonic() + STUDY_DEADLINE_S
-    while not condition():
-        if process is not None and process.poll() is not None:
-            raise AssertionError(f"the study exited {process.returncode} before {what}")
-        if time.monotonic() > deadline:
-            raise AssertionError(f"no sign of {what} within {STUDY_DEADLINE_S:.0f} s{explain()}")
-        time.sleep(0.2)
+    wait_for(condition, process, what, STUDY_DEADLINE_S, explain)
 
 
 def _wait_until_gone(processes, path: Path, what: str) -> None:

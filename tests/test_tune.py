@@ -8,13 +8,12 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
 import yaml
 
-from tests.conftest import ROOT, marked_processes, tether
+from tests.conftest import ROOT, marked_processes, tether, wait_for
 from tether.tune.objective import checkpoint_shortfalls, run_outcome, shortfall, trial_shortfall
 from tether.tune.space import (
     Objective,
@@ -189,10 +188,4 @@ def _search_processes(out: Path) -> list[int]:
 
 
 def _wait_for(condition, process: subprocess.Popen | None, what: str) -> None:
-    deadline = time.monotonic() + SEARCH_DEADLINE_S
-    while not condition():
-        if process is not None and process.poll() is not None:
-            raise AssertionError(f"the search exited {process.returncode} before {what}")
-        if time.monotonic() > deadline:
-            raise AssertionError(f"no sign of {what} within {SEARCH_DEADLINE_S:.0f} s")
-        time.sleep(0.2)
+    wait_for(condition, process, what, SEARCH_DEADLINE_S)
