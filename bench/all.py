@@ -38,8 +38,8 @@ from bench import (
     update_bench,
 )
 
-FUZZ_SHORT = ["--messages", "5000"]
-"""The fuzz bench's short form; `python -m bench.fuzz_bench` alone sends 100,000."""
+FUZZ_SHORT = ["--messages", "5000", "--episodes", "10", "--pool", "500", "--sim-messages", "1000"]
+"""The fuzz bench's short form; `python -m bench.fuzz_bench` alone sends 1,000,000."""
 
 
 @dataclass(frozen=True)

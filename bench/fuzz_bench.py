@@ -1,28 +1,32 @@
-"""A flood of bad messages against a running learner and a running simulator: they must survive it.
+"""A million bad messages from concurrent clients while the learner trains an honest simulator.
 
-    python -m bench.fuzz_bench                      # 100,000 messages, ~4 min on 2 loaded cores
-    python -m bench.fuzz_bench --messages 5000      # the short form `make bench` runs, ~15 s
+    python -m bench.fuzz_bench                                   # 1,000,000 messages
+    python -m bench.fuzz_bench --messages 5000 --episodes 10     # the short form `make bench` runs
 
-Sends hypothesis-generated bad messages (tests/fuzz_strategies.py, the strategies of
-tests/test_fuzz.py), 95 % to a running `tether learn` (from a session without episodes and from
-two peers that never said Hello) and 5 % to a running `tether sim` (in its handshake
-and mid-episode), plus frames over the codec's size limit and one over the transport's. Every
-answer must be a typed Error with the expected code and echoed seq. Prints, per receiver, the
-messages sent, the typed errors received, wrong answers, hangs and crashes (all 0 when it
-survives), and the rate of bad-message round trips against the rate of valid ones (a Step and
-its Act) measured in the same run, batch by batch; then the learner's stats.json error counts,
-which must add up to what was sent. Rates count round-trip time only, not hypothesis's
-generation of the messages (shown apart).
+A DDQN run with one real `tether sim` is flooded by bad messages (tests/fuzz_strategies.py, the
+strategies of tests/test_fuzz.py) from several clients at once: before the simulator joins, a
+peer that holds an episode sends Steps that lie about it; then, while the simulator is served,
+sessions that said Hello and strangers that never did send the rest, each with several messages
+in flight. Every answer must be a typed Error with the expected code and echoed seq. The run
+must then end bit for bit as the same run without fuzzing (run first, alone): its checkpoints,
+replay memory and records, so nothing of a refused Step was stored. Last, a simulator takes its
+share of bad replies (as tests/test_fuzz.py does, in its handshake and mid-episode).
+
+Hypothesis draws each kind of sender's messages once, a pool of distinct examples; the clients
+replay the pool in turn. A refused message changes nothing, so it is refused the same way every
+time it is sent. Prints, per kind of sender, what was sent and how it was answered, the
+learner's stats.json error counts (which must add up to what was sent), the rate of refusals,
+and the fuzzed run's wall time against the straight run's.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,9 +36,12 @@ import zmq
 from hypothesis import HealthCheck, Phase, given, seed, settings
 from hypothesis import strategies as st
 
+from learner.records import read_records
 from protocol.codec import TRANSPORT_LIMIT_BYTES, decode, encode
 from protocol.messages import Act, Error, Goodbye, Hello, Message, Welcome
 from protocol.world import EpisodeSpec, WorldSettings
+from sim_server.vec_env import VecEnv
+from tests.compare import assert_same_training
 from tests.fake_learner import FakeLearner
 from tests.fuzz_strategies import (
     BadMessage,
@@ -42,41 +49,42 @@ from tests.fuzz_strategies import (
     SimView,
     bad_for_learner,
     bad_for_simulator,
-    make_step,
     oversized,
     overwhelm,
 )
 
 WAIT_MS = 10_000
 """No answer in this long is a hang."""
-BATCH = 1000
-"""Messages drawn per hypothesis run; each batch has its own seed, so a run is reproducible."""
-VALID_PER_BATCH = 200
-"""Valid round trips timed after each batch: the baseline, under the same load."""
-SIM_SHARE = 0.05
-LEARNER_SETS = ["policy=baseline", "sims.processes=3", "message_log=false", "progress_bar=false"]
-"""A learner that never starts an episode: it waits for three simulators, and at most two of
-our peers say Hello, so a fuzzing peer's Steps can only ever be wrong."""
-WORLD = WorldSettings(max_ticks=1_000_000)
-"""No time limit: the simulator's episode runs for the whole bench."""
+IN_FLIGHT = 16
+"""Messages a client sends before it reads their answers (the learner answers each in turn)."""
+SESSIONS = 12
+"""Clients that said Hello (for 3 environments; the learner gives them no episode). The learner
+reads at most one message per session before it answers the waiting Steps, so the simulator's
+turn comes round however many flood it; more sessions, more refusals per turn ..."""
+STRANGERS = 4
+"""... and clients that never said Hello."""
+BUSY_SHARE = 0.02
+"""Of the messages, those the peer holding an episode sends before the simulator joins."""
+TRAINING = ["policy=ddqn", "message_log=false", "world.max_ticks=400", "episodes.robots=2",
+            "training.tensorboard=false",
+            "training.device=cpu", "training.updates_per_env_tick=0.25", "progress_bar=false"]
+"""DDQN, learning from the first episode on (an update every 4 ticks, so that the learner's turns
+go round faster); `--episodes` sets how many, and a checkpoint is kept every tenth of them."""
+SIM_WORLD = WorldSettings(max_ticks=1_000_000)
+"""No time limit: the fuzzed simulator's episode runs for the whole of its part."""
 
 
 @dataclass
 class Tally:
-    """What one receiver did with the bad messages, and the time their round trips took."""
+    """How one kind of sender's bad messages were answered."""
 
     sent: int = 0
     errors: int = 0
     wrong: int = 0
     hangs: int = 0
-    bad_s: float = 0.0
-    valid: int = 0
-    valid_s: float = 0.0
-    drawing_s: float = 0.0
 
-    def check(self, bad: BadMessage, reply: Message | None, seconds: float) -> None:
+    def check(self, bad: BadMessage, reply: Message | None) -> None:
         self.sent += 1
-        self.bad_s += seconds
         if reply is None:
             self.hangs += 1
         elif isinstance(reply, Error) and (reply.code, reply.seq) == (bad.code, bad.echo):
@@ -84,6 +92,14 @@ class Tally:
         else:
             self.wrong += 1
             print(f"  wrong answer to {bad.what}: {reply}", flush=True)
+
+    def add(self, other: Tally) -> None:
+        self.sent, self.errors = self.sent + other.sent, self.errors + other.errors
+        self.wrong, self.hangs = self.wrong + other.wrong, self.hangs + other.hangs
+
+    @property
+    def clean(self) -> bool:
+        return self.sent == self.errors
 
 
 def draw(strategy: st.SearchStrategy, count: int, batch: int) -> list:
@@ -101,131 +117,188 @@ def draw(strategy: st.SearchStrategy, count: int, batch: int) -> list:
     return drawn
 
 
-def round_trip(socket: zmq.Socket, frames: list[bytes], receive) -> tuple[Message | None, float]:
-    started = time.perf_counter()
-    socket.send_multipart(frames)
-    reply = receive()
-    return reply, time.perf_counter() - started
-
-
-# --- the learner --------------------------------------------------------------------------------
-
-
-class LearnerPeers:
-    """A valid simulator session for the baseline, and the fuzzing peers."""
-
-    def __init__(self, endpoint: str) -> None:
-        self.context = zmq.Context.instance()
-        self.valid = self._dealer(endpoint)
-        self.seq = 0
-        assert isinstance(self._ask(self.valid, Hello(sim_name="bench-valid", n_envs=1, pid=1)), Welcome)
-        session = self._dealer(endpoint)
-        assert isinstance(self._ask(session, Hello(sim_name="bench-fuzz", n_envs=2, pid=2)), Welcome)
-        self.fuzzing = [(session, LearnerView(said_hello=True, n_envs=2)),
-                        (self._dealer(endpoint), LearnerView(said_hello=False)),
-                        (self._dealer(endpoint), LearnerView(said_hello=False))]
-
-    def valid_round_trip(self) -> float:
-        step = make_step(self.seq, [0], [0], [0], self.seq)
-        started = time.perf_counter()
-        act = self._ask(self.valid, step)
-        seconds = time.perf_counter() - started
-        assert isinstance(act, Act) and act.seq == self.seq and not act.resets, act
-        self.seq += 1
-        return seconds
-
-    def close(self) -> None:
-        for socket in (self.valid, *(peer for peer, _ in self.fuzzing)):
-            socket.close(linger=0)
-
-    def _dealer(self, endpoint: str) -> zmq.Socket:
-        dealer = self.context.socket(zmq.DEALER)
-        dealer.setsockopt(zmq.LINGER, 0)
-        dealer.connect(endpoint)
-        return dealer
-
-    @staticmethod
-    def _ask(socket: zmq.Socket, message: Message) -> Message | None:
-        socket.send(encode(message))
-        return receive(socket)
+def dealer(endpoint: str) -> zmq.Socket:
+    socket = zmq.Context.instance().socket(zmq.DEALER)
+    socket.setsockopt(zmq.LINGER, 0)
+    socket.connect(endpoint)
+    return socket
 
 
 def receive(socket: zmq.Socket) -> Message | None:
     return decode(socket.recv()) if socket.poll(WAIT_MS) else None
 
 
-def fuzz_learner(endpoint: str, messages: int) -> Tally:
-    tally, peers = Tally(), LearnerPeers(endpoint)
-    try:
-        batch = 0
-        while tally.sent < messages and not tally.hangs:
-            socket, view = peers.fuzzing[batch % len(peers.fuzzing)]  # the peers take turns
-            started = time.perf_counter()
-            examples = draw(bad_for_learner(view), min(BATCH, messages - tally.sent), batch)
-            tally.drawing_s += time.perf_counter() - started
-            for bad in examples:
-                tally.check(bad, *round_trip(socket, list(bad.frames), lambda s=socket: receive(s)))
-            tally.valid_s += sum(peers.valid_round_trip() for _ in range(VALID_PER_BATCH))
-            tally.valid += VALID_PER_BATCH
-            batch += 1
-        stranger = peers.fuzzing[1][0]
-        for _ in range(2):  # counted, not timed: their cost is moving 64 MiB
-            stranger.send(oversized().frames[0], copy=False)
-            tally.check(oversized(), receive(stranger), 0.0)
-        if not overwhelm(endpoint, WAIT_MS):
-            raise RuntimeError("the learner kept a connection that sent an oversized frame")
-        peers.valid_round_trip()  # still serving
-    finally:
-        peers.close()
+def ask(socket: zmq.Socket, message: Message) -> Message | None:
+    socket.send(encode(message))
+    return receive(socket)
+
+
+def flood(socket: zmq.Socket, pool: list[BadMessage], offset: int, quota: int,
+          going: threading.Event | None = None) -> Tally:
+    """Replay ``pool`` from ``offset`` until ``quota`` were sent (or ``going`` is cleared),
+    ``IN_FLIGHT`` at a time; stops at the first hang, since later answers would be misread."""
+    tally = Tally()
+    while tally.sent < quota and not tally.hangs and (going is None or going.is_set()):
+        window = [pool[(offset + tally.sent + k) % len(pool)]
+                  for k in range(min(IN_FLIGHT, quota - tally.sent))]
+        for bad in window:
+            socket.send_multipart(list(bad.frames))
+        for bad in window:
+            tally.check(bad, receive(socket))
+            if tally.hangs:
+                break
     return tally
 
 
-def start_learner(run_dir: Path) -> tuple[subprocess.Popen, str]:
-    argv = [sys.executable, "-m", "tether", "learn", "--run-dir", str(run_dir)]
-    for pair in LEARNER_SETS:
-        argv += ["--set", pair]
-    learner = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    endpoint = run_dir / "endpoint"
-    deadline = time.monotonic() + 60
-    while not endpoint.exists():
-        if learner.poll() is not None or time.monotonic() > deadline:
-            raise RuntimeError(f"the learner did not start: {learner.stderr.read()}")
-        time.sleep(0.05)
-    return learner, endpoint.read_text().strip()
+# --- the learner --------------------------------------------------------------------------------
 
 
-def stop_learner(learner: subprocess.Popen, run_dir: Path) -> tuple[bool, dict[str, int]]:
-    """Whether it was still running (no crash), and its stats once SIGTERM has unwound it."""
-    alive = learner.poll() is None
-    learner.send_signal(signal.SIGTERM)
-    learner.wait(timeout=60)
-    stats = json.loads((run_dir / "stats.json").read_text())
-    return alive, {k: n for k, n in stats.items() if k.startswith("errors.")}
+def start(argv: list[str]) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "tether", *argv], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+
+
+def wait_for(path: Path, process: subprocess.Popen, what: str, timeout_s: float = 120) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not (path.exists() and path.stat().st_size):
+        if process.poll() is not None or time.monotonic() > deadline:
+            raise RuntimeError(f"{what}: {process.communicate()[0]}")
+        time.sleep(0.01)
+
+
+def finished(process: subprocess.Popen, what: str) -> None:
+    out, _ = process.communicate(timeout=3600)
+    if process.returncode:
+        raise RuntimeError(f"{what} exited {process.returncode}:\n{out}")
+
+
+def training(episodes: int) -> list[str]:
+    sets = [*TRAINING, f"episodes.count={episodes}",
+            f"training.checkpoint_every_episodes={max(1, episodes // 10)}"]
+    return [arg for pair in sets for arg in ("--set", pair)]
+
+
+def episodes_s(run_dir: Path) -> float:
+    """The time the run's episodes took, from their records: the same measure in both runs."""
+    return sum(record["wall_s"] for record in read_records(run_dir))
+
+
+def take_an_episode(endpoint: str) -> zmq.Socket:
+    """A peer that says Hello for one environment and is given the run's first episode (the
+    simulator, joining after it leaves, then plays the episodes in the straight run's order)."""
+    socket = dealer(endpoint)
+    if not isinstance(ask(socket, Hello(sim_name="fuzz-busy", n_envs=1, pid=1)), Welcome):
+        raise RuntimeError("the learner did not welcome the busy peer")
+    act = ask(socket, VecEnv(1, WorldSettings()).initial())
+    if not (isinstance(act, Act) and [(s.env, s.robots) for s in act.resets] == [(0, 2)]):
+        raise RuntimeError(f"the busy peer was not given episode 0: {act}")
+    return socket
+
+
+def concurrent_clients(endpoint: str, pools: dict[str, list[BadMessage]], quota: int,
+                       going: threading.Event) -> dict[str, Tally]:
+    """``SESSIONS + STRANGERS`` clients, each in its thread, sending ``quota`` in all."""
+    sockets = [(kind, dealer(endpoint)) for kind in ["session"] * SESSIONS + ["stranger"] * STRANGERS]
+    for k, (kind, socket) in enumerate(sockets):
+        if kind == "session" and not isinstance(
+                ask(socket, Hello(sim_name=f"fuzz-session-{k}", n_envs=3, pid=10 + k)), Welcome):
+            raise RuntimeError("the learner did not welcome a fuzzing session")
+    results: list[tuple[str, Tally]] = []
+    share = -(-quota // len(sockets))
+
+    def client(k: int, kind: str, socket: zmq.Socket) -> None:
+        results.append((kind, flood(socket, pools[kind], offset=k * 997, quota=share, going=going)))
+
+    threads = [threading.Thread(target=client, args=(k, kind, socket))
+               for k, (kind, socket) in enumerate(sockets)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    tallies = {"session": Tally(), "stranger": Tally()}
+    for kind, tally in results:
+        tallies[kind].add(tally)
+    for kind, socket in sockets:
+        if kind == "session":
+            ask(socket, Goodbye(reason="fuzzed"))
+        socket.close(linger=0)
+    return tallies
+
+
+def the_limits(endpoint: str) -> Tally:
+    """Two frames over the message limit, answered; one over the transport's, which libzmq drops
+    with its connection; and the learner still answers after it."""
+    tally, socket = Tally(), dealer(endpoint)
+    for extra in (1, TRANSPORT_LIMIT_BYTES // 2):
+        socket.send(oversized(extra).frames[0], copy=False)
+        tally.check(oversized(extra), receive(socket))
+    if not overwhelm(endpoint, WAIT_MS):
+        raise RuntimeError("the learner kept a connection that sent an oversized frame")
+    socket.close(linger=0)
+    return tally
+
+
+def fuzz_training(scratch: Path, messages: int, episodes: int, pool_size: int) -> dict:
+    straight_dir, fuzzed_dir = scratch / "straight", scratch / "fuzzed"
+    finished(start(["run", "--run-dir", str(straight_dir), *training(episodes)]), "the straight run")
+
+    learner = start(["learn", "--run-dir", str(fuzzed_dir), *training(episodes)])
+    wait_for(fuzzed_dir / "endpoint", learner, "the learner did not start")
+    endpoint = (fuzzed_dir / "endpoint").read_text().strip()
+    busy = take_an_episode(endpoint)
+    drawing = time.perf_counter()
+    pools = {"busy": draw(bad_for_learner(LearnerView(said_hello=True, n_envs=1, next_seq=1,
+                                                      episode_robots=2)), pool_size, 0),
+             "session": draw(bad_for_learner(LearnerView(said_hello=True, n_envs=3)), pool_size, 1),
+             "stranger": draw(bad_for_learner(LearnerView(said_hello=False)), pool_size, 2)}
+    drawing_s = time.perf_counter() - drawing
+    tallies = {"busy": flood(busy, pools["busy"], 0, round(messages * BUSY_SHARE))}
+    ask(busy, Goodbye(reason="fuzzed"))
+    busy.close(linger=0)
+
+    fuzzing = time.perf_counter()
+    sim = start(["sim", "--endpoint", endpoint, "--envs", "1", "--name", "sim-0"])
+    wait_for(fuzzed_dir / "episodes.jsonl", sim, "no episode finished")  # from here on they overlap
+    tallies["limits"] = the_limits(endpoint)
+    going = threading.Event()
+    going.set()
+    watcher = threading.Thread(target=lambda: (sim.wait(), going.clear()), daemon=True)
+    watcher.start()
+    tallies |= concurrent_clients(endpoint, pools, messages - tallies["busy"].sent, going)
+    overlapped = going.is_set()  # the clients sent their quota before the simulator finished
+    fuzz_s = time.perf_counter() - fuzzing
+    finished(sim, "the simulator")
+    if learner.wait(timeout=600):
+        raise RuntimeError(f"the learner exited {learner.returncode}: {learner.communicate()[0]}")
+    assert_same_training(straight_dir, fuzzed_dir, episodes)
+    stats = json.loads((fuzzed_dir / "stats.json").read_text())
+    return {"tallies": tallies, "overlapped": overlapped, "drawing_s": drawing_s, "fuzz_s": fuzz_s,
+            "straight_s": episodes_s(straight_dir), "fuzzed_s": episodes_s(fuzzed_dir),
+            "pool_sizes": {k: len(v) for k, v in pools.items()},
+            "errors": {k: n for k, n in stats.items() if k.startswith("errors.")},
+            "episodes": stats["episodes_finished"]}
 
 
 # --- the simulator ------------------------------------------------------------------------------
 
 
-def fuzz_simulator(messages: int) -> tuple[Tally, bool]:
-    """Returns the tally and whether the simulator exited cleanly, its counts matching."""
+def fuzz_simulator(messages: int, batch_size: int = 1000) -> tuple[Tally, bool]:
+    """Returns the tally and whether the simulator exited cleanly, its count matching."""
     tally, fake = Tally(), FakeLearner()
     try:
         fake.receive()  # its Hello
         _fuzz_sim_batch(fake, tally, SimView(handshake=True), max(1, messages // 20), batch=0)
-        step = fake.ask(Welcome(run_id="bench", world=WORLD))
+        step = fake.ask(Welcome(run_id="bench", world=SIM_WORLD))
         step = fake.ask(Act(seq=step.seq, actions=np.zeros((0, 2), np.float32),
                             resets=(EpisodeSpec(env=0, seed=1, robots=4),)))
         batch = 1
         while tally.sent < messages and not tally.hangs:
             view = SimView(handshake=False, seq=step.seq, rows=len(step.obs))
-            _fuzz_sim_batch(fake, tally, view, min(BATCH, messages - tally.sent), batch)
-            step = _valid_sim_turns(fake, tally, step)
+            _fuzz_sim_batch(fake, tally, view, min(batch_size, messages - tally.sent), batch)
+            step = fake.ask(Act(seq=step.seq, actions=np.zeros((len(step.obs), 2), np.float32)))
             batch += 1
-        for _ in range(2):  # counted, not timed
-            fake.send(oversized().frames[0])
-            tally.check(oversized(), _sim_answer(fake), 0.0)
         fake.send(b"\0" * (TRANSPORT_LIMIT_BYTES + 1))  # the simulator's libzmq hangs up ...
-        fake.handshake(WORLD)  # ... and it rejoins
+        fake.handshake(SIM_WORLD)  # ... and it rejoins
         fake.send(Goodbye(reason="bench done"))
         status, out, _ = fake.finish()
     finally:
@@ -235,69 +308,64 @@ def fuzz_simulator(messages: int) -> tuple[Tally, bool]:
 
 
 def _fuzz_sim_batch(fake: FakeLearner, tally: Tally, view: SimView, count: int, batch: int) -> None:
-    started = time.perf_counter()
-    examples = draw(bad_for_simulator(view), count, batch)
-    tally.drawing_s += time.perf_counter() - started
-    for bad in examples:
-        reply, seconds = round_trip(fake.router, [fake.identity, *bad.frames], lambda: _sim_answer(fake))
-        tally.check(bad, reply, seconds)
-
-
-def _valid_sim_turns(fake: FakeLearner, tally: Tally, step):
-    for _ in range(VALID_PER_BATCH):
-        started = time.perf_counter()
-        step = fake.ask(Act(seq=step.seq, actions=np.zeros((len(step.obs), 2), np.float32)))
-        tally.valid_s += time.perf_counter() - started
-        tally.valid += 1
-    return step
-
-
-def _sim_answer(fake: FakeLearner) -> Message | None:
-    if not fake.router.poll(WAIT_MS):
-        return None
-    fake.identity, payload = fake.router.recv_multipart()
-    return decode(payload)
+    for bad in draw(bad_for_simulator(view), count, batch):
+        fake.router.send_multipart([fake.identity, *bad.frames])
+        reply = None
+        if fake.router.poll(WAIT_MS):
+            fake.identity, payload = fake.router.recv_multipart()
+            reply = decode(payload)
+        tally.check(bad, reply)
 
 
 # --- report -------------------------------------------------------------------------------------
 
 
-def report(name: str, tally: Tally, crashes: int) -> None:
-    bad_rate = tally.sent / tally.bad_s
-    valid_rate = tally.valid / tally.valid_s
-    print(f"{name:9s} {tally.sent:>8d} {tally.errors:>12d} {tally.wrong:>6d} {tally.hangs:>6d} "
-          f"{crashes:>8d} {bad_rate:>8.0f} {valid_rate:>9.0f} {bad_rate / valid_rate:>6.2f} "
-          f"{tally.drawing_s:>8.0f}", flush=True)
+def report(figures: dict, sim_tally: Tally, sim_clean: bool) -> bool:
+    tallies: dict[str, Tally] = figures["tallies"]
+    total = Tally()
+    for tally in tallies.values():
+        total.add(tally)
+    print(f"{'sender':10s} {'sent':>9s} {'typed errors':>12s} {'wrong':>6s} {'hangs':>6s}")
+    for kind, tally in [*tallies.items(), ("all", total)]:
+        print(f"{kind:10s} {tally.sent:>9,d} {tally.errors:>12,d} {tally.wrong:>6d} {tally.hangs:>6d}")
+    counted = sum(figures["errors"].values())
+    print(f"learner stats.json: {', '.join(f'{k} {n:,}' for k, n in sorted(figures['errors'].items()))}; "
+          f"{counted:,} in all, {'=' if counted == total.sent else '!='} {total.sent:,} sent")
+    flooded = total.sent - tallies["busy"].sent - tallies["limits"].sent
+    print(f"{flooded:,} sent by {SESSIONS + STRANGERS} concurrent clients in {figures['fuzz_s']:.0f} s "
+          f"({flooded / figures['fuzz_s']:,.0f} refusals/s) while the simulator was served"
+          f"{'' if figures['overlapped'] else ' (it finished first: raise --episodes)'}; "
+          f"hypothesis drew {sum(figures['pool_sizes'].values()):,} distinct messages in "
+          f"{figures['drawing_s']:.0f} s, replayed")
+    print(f"the fuzzed run finished {figures['episodes']} episodes, bit for bit as the straight run; "
+          f"its episodes took "
+          f"{figures['fuzzed_s']:.0f} s against {figures['straight_s']:.0f} s without the flood "
+          f"(x{figures['fuzzed_s'] / figures['straight_s']:.2f})")
+    print(f"simulator: {sim_tally.sent:,} bad replies, {sim_tally.errors:,} typed errors, "
+          f"{sim_tally.wrong} wrong, {sim_tally.hangs} hangs; exit status 0 and its count of "
+          f"refusals matches: {sim_clean}")
+    return (total.clean and counted == total.sent and figures["overlapped"]
+            and sim_tally.clean and sim_clean)
 
 
-def main(argv: list[str] | None = None) -> None:
+def main(argv: list[str] | None = None) -> bool:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--messages", type=int, default=100_000, help="bad messages in all")
-    parser.add_argument("--quick", action="store_true", help="a fifth of the messages")
+    parser.add_argument("--messages", type=int, default=1_000_000, help="bad messages to the learner")
+    parser.add_argument("--episodes", type=int, default=300,
+                        help="episodes of the training run (it must outlast the flood)")
+    parser.add_argument("--pool", type=int, default=3000, help="distinct messages per kind of sender")
+    parser.add_argument("--sim-messages", type=int, default=5000, help="bad replies to a simulator")
     args = parser.parse_args(argv)
-    messages = args.messages // 5 if args.quick else args.messages
-    to_sim = max(1, round(messages * SIM_SHARE))
     started = time.perf_counter()
-    print(f"tether fuzz bench: {messages:,} bad messages, {messages - to_sim:,} to a learner, "
-          f"{to_sim:,} to a simulator")
+    print(f"tether fuzz bench: {args.messages:,} bad messages to a learner training DDQN for "
+          f"{args.episodes} episodes, {args.sim_messages:,} to a simulator", flush=True)
     with tempfile.TemporaryDirectory(prefix="tether-fuzz-") as scratch:
-        run_dir = Path(scratch) / "run"
-        learner, endpoint = start_learner(run_dir)
-        try:
-            learner_tally = fuzz_learner(endpoint, messages - to_sim)
-        finally:
-            alive, errors = stop_learner(learner, run_dir)
-    sim_tally, sim_clean = fuzz_simulator(to_sim)
-    print(f"{'receiver':9s} {'sent':>8s} {'typed errors':>12s} {'wrong':>6s} {'hangs':>6s} "
-          f"{'crashes':>8s} {'bad/s':>8s} {'valid/s':>9s} {'ratio':>6s} {'drawing s':>8s}")
-    report("learner", learner_tally, crashes=0 if alive else 1)
-    report("simulator", sim_tally, crashes=0 if sim_clean else 1)
-    counted = sum(errors.values())
-    print(f"learner stats.json: {', '.join(f'{k} {n}' for k, n in sorted(errors.items()))}; "
-          f"{counted} in all, {'=' if counted == learner_tally.sent else '!='} {learner_tally.sent} sent")
-    print(f"simulator: exit status 0 and its count of refusals matches: {sim_clean}")
-    print(f"wall time {time.perf_counter() - started:.0f} s")
+        figures = fuzz_training(Path(scratch), args.messages, args.episodes, args.pool)
+    sim_tally, sim_clean = fuzz_simulator(args.sim_messages)
+    survived = report(figures, sim_tally, sim_clean)
+    print(f"survived: {survived}; wall time {time.perf_counter() - started:.0f} s")
+    return survived
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(0 if main() else 1)

@@ -9,6 +9,7 @@ import numpy as np
 import torch
 
 from learner.checkpoint import load_checkpoint
+from learner.records import read_records
 
 
 def assert_identical(a: Any, b: Any, where: str = "") -> None:
@@ -42,3 +43,19 @@ def assert_same_checkpoint(a_path: Path, b_path: Path) -> None:
     for key in RUN_SPECIFIC:
         a.pop(key, None), b.pop(key, None)
     assert_identical(a, b, where=a_path.name)
+
+
+def assert_same_training(straight: Path, other: Path, episodes: int) -> None:
+    """Two runs of ``episodes`` episodes hold the same checkpoints, replay chunks and records
+    (but their wall times), bit for bit, and learnt something that could have been spoilt."""
+    names = sorted(path.name for path in (straight / "checkpoints").glob("*.pt"))
+    assert names and names == sorted(path.name for path in (other / "checkpoints").glob("*.pt"))
+    for name in names:
+        assert_same_checkpoint(straight / "checkpoints" / name, other / "checkpoints" / name)
+    chunks = straight / "checkpoints" / "replay"
+    for chunk in chunks.iterdir() if chunks.is_dir() else ():
+        assert chunk.read_bytes() == (other / "checkpoints" / "replay" / chunk.name).read_bytes()
+    records = [[{k: v for k, v in r.items() if k != "wall_s"} for r in read_records(run)]
+               for run in (straight, other)]
+    assert records[0] == records[1] and len(records[0]) == episodes
+    assert records[0][-1]["learn_steps"] > 0

@@ -19,12 +19,11 @@ import zmq
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from learner.records import read_records
 from protocol.codec import TRANSPORT_LIMIT_BYTES, ProtocolError, decode, encode
 from protocol.messages import Act, Error, Goodbye, Hello, Message, Welcome
 from protocol.world import EpisodeSpec, WorldSettings
 from sim_server.vec_env import VecEnv
-from tests.compare import assert_same_checkpoint
+from tests.compare import assert_same_training
 from tests.conftest import ROOT
 from tests.fake_learner import FakeLearner
 from tests.fuzz_strategies import (
@@ -161,7 +160,7 @@ def test_a_fuzzed_training_run_ends_bit_for_bit_as_one_without(learner_process, 
     assert sum(n for key, n in stats.items() if key.startswith("errors.")) == sent
     assert not any(key.startswith("refused_by_sim") for key in stats)
     assert stats["episodes_finished"] == 3
-    assert_same_training(tmp_path / "straight", run_dir)
+    assert_same_training(tmp_path / "straight", run_dir, episodes=3)
 
 
 def _wait_for_first_record(run_dir: Path, sim: subprocess.Popen) -> None:
@@ -170,21 +169,6 @@ def _wait_for_first_record(run_dir: Path, sim: subprocess.Popen) -> None:
     while not (records.exists() and records.stat().st_size):
         assert sim.poll() is None and time.monotonic() < deadline, "no episode finished"
         time.sleep(0.01)
-
-
-def assert_same_training(straight: Path, fuzzed: Path) -> None:
-    """Every checkpoint, replay chunk and record (but its wall time) identical."""
-    names = sorted(path.name for path in (straight / "checkpoints").glob("*.pt"))
-    assert names and names == sorted(path.name for path in (fuzzed / "checkpoints").glob("*.pt"))
-    for name in names:
-        assert_same_checkpoint(straight / "checkpoints" / name, fuzzed / "checkpoints" / name)
-    chunks = straight / "checkpoints" / "replay"
-    for chunk in chunks.iterdir() if chunks.is_dir() else ():
-        assert chunk.read_bytes() == (fuzzed / "checkpoints" / "replay" / chunk.name).read_bytes()
-    records = [[{k: v for k, v in r.items() if k != "wall_s"} for r in read_records(run)]
-               for run in (straight, fuzzed)]
-    assert records[0] == records[1] and len(records[0]) == 3
-    assert records[0][-1]["learn_steps"] > 0  # the networks learnt: there was something to spoil
 
 
 def fuzz_simulator(learner: FakeLearner, view: SimView, examples: int) -> int:
