@@ -20,6 +20,7 @@ import numpy as np
 
 from learner.policies import BaselinePolicy, Policy
 from protocol.messages import Act, EnvStatus
+from protocol.scenarios import from_flat
 from protocol.world import EpisodeSpec, WorldSettings
 from sim_server.vec_env import VecEnv
 
@@ -74,10 +75,10 @@ def main(argv: list[str] | None = None) -> None:
           f"scenario {args.scenario}, obstacles {args.obstacles}, gate {args.gate_opening} m, "
           f"failures {args.failures}, time limit {settings.max_ticks} ticks")
     print(f"{'robots':>6} {'success':>8} {'mean ticks':>11} {'of successes':>13} {'wall s':>7}")
+    params = from_flat(args.scenario, {"obstacles": args.obstacles, "gate_opening_m": args.gate_opening}, {})
     for robots in args.robots:
         specs = [EpisodeSpec(env=0, seed=args.first_seed + i, robots=robots,
-                             scenario=args.scenario, obstacles=args.obstacles,
-                             gate_opening_m=args.gate_opening,
+                             scenario=args.scenario, params=params,
                              failure_max_fraction=args.failures)
                  for i in range(args.episodes)]
         started = time.perf_counter()

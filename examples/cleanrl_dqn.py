@@ -25,7 +25,7 @@ from torch import nn
 import tether.envs
 from learner.observation import OBS_SCALE
 from learner.seeds import episode_seed
-from protocol.world import SCENARIOS
+from protocol import scenarios
 
 
 def parse_args() -> argparse.Namespace:
@@ -33,7 +33,7 @@ def parse_args() -> argparse.Namespace:
     p.add_argument("--total-steps", type=int, default=60_000, help="vector steps (ticks of all worlds)")
     p.add_argument("--worlds", type=int, default=8)
     p.add_argument("--robots", type=int, default=4)
-    p.add_argument("--scenario", default="open", choices=SCENARIOS)
+    p.add_argument("--scenario", default="open", choices=scenarios.names())
     p.add_argument("--obstacles", type=int, default=0)
     p.add_argument("--failures", type=float, default=0.0)
     p.add_argument("--max-ticks", type=int, default=4500)

@@ -96,7 +96,7 @@ def main() -> None:
     env = tether.envs.parallel_env(
         scenario=episodes["scenario"], robots=episodes["robots"], obstacles=episodes["obstacles"],
         gate_opening_m=episodes["gate_opening_m"], failures=episodes["failure_max_fraction"],
-        continuous=continuous, max_ticks=args.max_ticks, world=trained.world,
+        **episodes["scenario_params"], continuous=continuous, max_ticks=args.max_ticks, world=trained.world,
         action_scale=algorithm.config.action_scale if continuous else "paper")
     played = []
     for index in range(args.episodes):

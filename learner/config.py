@@ -19,13 +19,12 @@ import yaml
 
 from learner.registry import REGISTERED
 from learner.run_dir import CONFIG_FILE
+from protocol.scenarios import FLAT_KEYS, ScenarioParams, from_flat
 from protocol.schema import SchemaError, from_dict, to_dict
 from protocol.world import (
     GATE_MIN_OPENING_M,
     GATE_OPEN_M,
     MAX_ATTACHED_ROBOTS,
-    MAX_OBSTACLES,
-    Scenario,
     WorldSettings,
 )
 
@@ -71,16 +70,24 @@ class EpisodePlan:
     """Episodes to run in total, over all simulators."""
     robots: int = 4
     """Robots attached to the cylinder in each episode."""
-    scenario: Scenario = "open"
+    scenario: str = "open"
+    """open, cylinders, gate (docs/task.md, Scenarios) or a plug-in's (docs/scenarios.md)."""
     obstacles: int = 0
     """cylinders scenario: number of static discs."""
     gate_opening_m: float = GATE_OPEN_M
     """gate scenario: opening width when the curriculum is off, m."""
     gate_curriculum: GateCurriculum = field(default_factory=GateCurriculum)
+    scenario_params: dict[str, Any] = field(default_factory=dict)
+    """The scenario's other parameters, by name (a plug-in's); the built-ins' keep the keys above."""
     failure_max_fraction: float = 0.0
     """Up to this share of the robots fail during an episode (docs/task.md, Scenarios: failures)."""
     seed_stream: Literal["train", "validation", "test"] = "train"
     """Which disjoint family of episode seeds to draw from (see learner.seeds)."""
+
+    def params(self) -> ScenarioParams:
+        """The scenario's parameters: its own of the keys above, then ``scenario_params``."""
+        return from_flat(self.scenario, {"obstacles": self.obstacles, "gate_opening_m": self.gate_opening_m},
+                         self.scenario_params)
 
 
 @dataclass(frozen=True)
@@ -352,14 +359,11 @@ def _check_episodes(plan: EpisodePlan) -> None:
     if plan.robots > MAX_ATTACHED_ROBOTS:
         raise ValueError(f"episodes.robots must be at most {MAX_ATTACHED_ROBOTS}, the most robots "
                          f"that fit around the cylinder, got {plan.robots}")
-    if not 0 <= plan.obstacles <= MAX_OBSTACLES:
-        raise ValueError(f"episodes.obstacles must be in [0, {MAX_OBSTACLES}], got {plan.obstacles}")
     if not 0.0 <= plan.failure_max_fraction <= 1.0:
         raise ValueError("episodes.failure_max_fraction must be in [0, 1] (a share of the robots), "
                          f"got {plan.failure_max_fraction}")
     curriculum = plan.gate_curriculum
-    for key, value in (("gate_opening_m", plan.gate_opening_m),
-                       ("gate_curriculum.start_m", curriculum.start_m),
+    for key, value in (("gate_curriculum.start_m", curriculum.start_m),
                        ("gate_curriculum.end_m", curriculum.end_m)):
         if not GATE_MIN_OPENING_M <= value <= GATE_OPEN_M:
             raise ValueError(f"episodes.{key} must be in [{GATE_MIN_OPENING_M:g}, {GATE_OPEN_M:g}] "
@@ -367,6 +371,12 @@ def _check_episodes(plan: EpisodePlan) -> None:
     if curriculum.enabled and (curriculum.step_m <= 0 or curriculum.every_episodes < 1):
         raise ValueError("episodes.gate_curriculum needs step_m > 0 and every_episodes >= 1, got "
                          f"{curriculum.step_m} and {curriculum.every_episodes}")
+    try:
+        plan.params()
+    except ValueError as err:  # it names the key: the scenario, a key of episodes or a parameter's
+        key = re.split(r"[ :]", str(err), maxsplit=1)[0]
+        where = "" if key in ("scenario", *FLAT_KEYS) else "scenario_params."
+        raise ValueError(f"episodes.{where}{err}") from None
 
 
 def _check_positive(config: ExperimentConfig, keys: tuple[str, ...]) -> None:

@@ -8,10 +8,12 @@ its number, so an episode lost with its simulator is handed out again unchanged.
 from __future__ import annotations
 
 import heapq
+from dataclasses import replace
 from typing import Any
 
 from learner.config import EpisodePlan
 from learner.seeds import episode_seed
+from protocol.scenarios import GateParams
 from protocol.world import EpisodeSpec
 
 
@@ -21,6 +23,8 @@ class Director:
     def __init__(self, plan: EpisodePlan, run_seed: int) -> None:
         self.plan = plan
         self.run_seed = run_seed
+        self.params = plan.params()
+        """The scenario's parameters: every episode's, but a gate's opening under the curriculum."""
         self.finished = 0
         self._next = 0
         self._returned: list[int] = []  # aborted episodes, handed out again first (lowest first)
@@ -53,17 +57,15 @@ class Director:
 
     def spec(self, index: int, env: int) -> EpisodeSpec:
         """The layout of episode ``index``, as run in environment ``env``."""
-        plan = self.plan
-        opening = plan.gate_opening_m
-        if plan.gate_curriculum.enabled:
-            opening = plan.gate_curriculum.opening_m(index)
+        plan, params = self.plan, self.params
+        if plan.gate_curriculum.enabled and type(params) is GateParams:
+            params = replace(params, gate_opening_m=plan.gate_curriculum.opening_m(index))
         return EpisodeSpec(
             env=env,
             seed=episode_seed(plan.seed_stream, self.run_seed, index),
             robots=plan.robots,
             scenario=plan.scenario,
-            obstacles=plan.obstacles,
-            gate_opening_m=opening,
+            params=params,
             failure_max_fraction=plan.failure_max_fraction,
         )
 

@@ -24,6 +24,8 @@ class EpisodeRecord:
     robots: int
     obstacles: int
     gate_opening_m: float
+    """The built-ins' parameters (protocol.scenarios.flat_values); a plug-in's are in the run's
+    config, the same for every episode."""
     failure_max_fraction: float
     sim: str
     """Name of the simulator process that ran it."""

@@ -38,6 +38,7 @@ from protocol.messages import (
     Step,
     Welcome,
 )
+from protocol.scenarios import flat_values
 from protocol.security import secure_server
 from protocol.world import EpisodeSpec, WorldSettings
 
@@ -361,8 +362,7 @@ class LearnerServer:
             seed=spec.seed,
             scenario=spec.scenario,
             robots=spec.robots,
-            obstacles=spec.obstacles,
-            gate_opening_m=spec.gate_opening_m,
+            **flat_values(spec.params),
             failure_max_fraction=spec.failure_max_fraction,
             sim=session.name,
             env=env,

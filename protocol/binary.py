@@ -6,26 +6,30 @@ little-endian header (its sizes and seq) followed by four sections, each the C-o
 its arrays one after another: float32s, int32s, status bytes, bools. Every shape follows from
 the header, so the frame's length is checked once; every value of a section is checked by one
 scan (floats finite, counts non-negative, statuses known, bools 0 or 1); the arrays are views
-of one numpy array per section. An Act is a 20-byte header, its actions and one fixed 40-byte
-record per reset. What version 1 checks is checked here, with the same codes; what has no
-counterpart (keys, dtype strings, msgpack types) cannot go wrong. Byte for byte in
+of one numpy array per section. An Act is a 20-byte header, its actions and one record per
+reset: 27 fixed bytes, then the scenario's name and its parameters as a small msgpack map, so a
+plug-in scenario travels as a built-in does. What version 1 checks is checked here, with the
+same codes; what has no counterpart (keys, dtype strings, msgpack types) cannot go wrong. Byte for byte in
 docs/protocol.md, "Version 2".
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import operator
 import struct
 from itertools import compress
 from typing import Any, NamedTuple
 
+import msgpack
 import numpy as np
 
 from protocol.arrays import DTYPES, ArrayError, all_finite_f4, bools_ok, describe, pack_array
 from protocol.errors import MAX_ENVS, MAX_SEQ, ProtocolError, check_int
 from protocol.messages import OBS_SIZE, SPOKEN_VERSIONS, Act, EnvStatus, Step, filler
-from protocol.world import MAX_ROBOTS_PER_ENV, SCENARIOS, EpisodeSpec
+from protocol.scenarios import ScenarioParams
+from protocol.world import MAX_ROBOTS_PER_ENV, EpisodeSpec
 
 VERSION = 2
 STEP_KIND, ACT_KIND = 0x53, 0x41  # "S", "A"
@@ -33,8 +37,12 @@ STEP_HEADER = struct.Struct("<HHIQIII")
 """version, kind, envs E, seq, robot rows R, obstacles K, walls W."""
 ACT_HEADER = struct.Struct("<HHIQI")
 """version, kind, action rows, seq, resets."""
-RESET = struct.Struct("<QddIIII")
-"""seed, gate_opening_m, failure_max_fraction, env, robots, obstacles, scenario (its place in SCENARIOS)."""
+RESET = struct.Struct("<QdIIBH")
+"""seed, failure_max_fraction, env, robots, then the bytes of the scenario's name (UTF-8) and of
+its parameters (a msgpack map) that follow."""
+MAX_NAME_BYTES = 64
+MAX_PARAMS_BYTES = 1024
+"""A reset's parameters, packed: a few numbers take tens of bytes."""
 
 ENVS, ROWS, OBSTACLES, WALLS = range(4)
 _F4, _I4, _U1, _B1 = (DTYPES[code] for code in ("<f4", "<i4", "|u1", "|b1"))
@@ -152,33 +160,69 @@ def _decode_act(data: bytes) -> Act:
     if n_resets > MAX_ENVS:
         raise ProtocolError("too_large", f"act.resets: {n_resets} items, limit {MAX_ENVS}", seq)
     actions_end = ACT_HEADER.size + 8 * rows
-    if len(data) != actions_end + RESET.size * n_resets:
+    if len(data) < actions_end + RESET.size * n_resets:
         raise ProtocolError("malformed", f"act: {len(data)} bytes, its header's {rows} rows and "
-                            f"{n_resets} resets make {actions_end + RESET.size * n_resets}")
+                            f"{n_resets} resets make at least {actions_end + RESET.size * n_resets}")
+    records = _records(data, actions_end, n_resets)
     actions = np.ndarray((rows, 2), _F4, data, ACT_HEADER.size)
     try:
         _check_floats(data, ACT_HEADER.size, actions_end)
-        resets = _read_resets(data, actions_end, n_resets) if n_resets else ()
+        resets = _read_resets(records) if records else ()
     except ProtocolError as err:
         raise ProtocolError(err.code, err.detail, seq) from None
     return _ACT({"seq": seq, "actions": actions, "resets": resets})
 
 
-def _read_resets(data: bytes, at: int, n: int) -> tuple[EpisodeSpec, ...]:
+def _records(data: bytes, at: int, n: int) -> list[tuple[tuple[int, ...], bytes, bytes]]:
+    """Each of the ``n`` resets from ``data[at:]``, which they must fill exactly: its fixed
+    fields, its name's bytes and its parameters' bytes."""
+    records = []
+    for i in range(n):
+        if len(data) < at + RESET.size:
+            raise ProtocolError("malformed", f"act.resets[{i}]: {len(data) - at} bytes left, "
+                                f"shorter than a reset's {RESET.size}")
+        *fixed, name_bytes, params_bytes = RESET.unpack_from(data, at)
+        at += RESET.size
+        end = at + name_bytes + params_bytes
+        if len(data) < end:
+            raise ProtocolError("malformed", f"act.resets[{i}]: its name and parameters need "
+                                f"{name_bytes + params_bytes} bytes, {len(data) - at} are left")
+        records.append((tuple(fixed), data[at:at + name_bytes], data[at + name_bytes:end]))
+        at = end
+    if at != len(data):
+        raise ProtocolError("malformed", f"act: {len(data) - at} bytes after its "
+                            f"{'last reset' if n else 'actions'}")
+    return records
+
+
+def _read_resets(records: list[tuple[tuple[int, ...], bytes, bytes]]) -> tuple[EpisodeSpec, ...]:
     specs = []
-    for i, (seed, opening, fraction, env, robots, obstacles, scenario) in enumerate(
-            RESET.iter_unpack(data[at:at + RESET.size * n])):
-        if scenario >= len(SCENARIOS):
-            choices = ", ".join(f"{k} ({name})" for k, name in enumerate(SCENARIOS))
-            raise ProtocolError("bad_field", f"act.resets[{i}].scenario: {scenario} is not one of "
-                                f"{choices}")
+    for i, ((seed, fraction, env, robots), name, packed) in enumerate(records):
+        if len(name) > MAX_NAME_BYTES or len(packed) > MAX_PARAMS_BYTES:
+            raise ProtocolError("too_large", f"act.resets[{i}]: a {len(name)}-byte name and "
+                                f"{len(packed)} bytes of parameters, limits {MAX_NAME_BYTES} and "
+                                f"{MAX_PARAMS_BYTES}")
+        scenario, params = _name_and_params(name, packed, i)
         try:
-            specs.append(EpisodeSpec(env=env, seed=seed, robots=robots, scenario=SCENARIOS[scenario],
-                                     obstacles=obstacles, gate_opening_m=opening,
-                                     failure_max_fraction=fraction))
+            specs.append(EpisodeSpec(env=env, seed=seed, robots=robots, scenario=scenario,
+                                     params=params, failure_max_fraction=fraction))
         except ValueError as err:
             raise ProtocolError("bad_field", f"act.resets[{i}]: {err}") from None
     return check_resets(tuple(specs))
+
+
+def _name_and_params(name: bytes, packed: bytes, i: int) -> tuple[str, dict[str, Any]]:
+    """A reset's scenario name and parameter map, from their bytes."""
+    try:  # msgpack's errors, and a bad UTF-8 name, are ValueErrors; an unhashable key a TypeError
+        params = msgpack.unpackb(packed, use_list=False, max_ext_len=0)
+        text = name.decode("utf-8")
+    except (ValueError, TypeError) as err:
+        raise ProtocolError("malformed", f"act.resets[{i}]: its name or parameters do not decode "
+                            f"({type(err).__name__})") from None
+    if type(params) is not dict or not all(type(k) is str for k in params):
+        raise ProtocolError("bad_field", f"act.resets[{i}].params: expected a map with string "
+                            f"keys, got {describe(params)}")
+    return text, params
 
 
 # --- the checks both directions make ---------------------------------------------------------
@@ -352,7 +396,7 @@ def encode_act(msg: Act) -> bytes:
     frame = b"".join([ACT_HEADER.pack(VERSION, ACT_KIND, rows, msg.seq, len(records)), data, *records])
     _check_floats(frame, ACT_HEADER.size, ACT_HEADER.size + len(data))
     if records:
-        _read_resets(frame, ACT_HEADER.size + len(data), len(records))
+        _read_resets(_records(frame, ACT_HEADER.size + len(data), len(records)))
     return frame
 
 
@@ -361,20 +405,23 @@ def _record(spec: Any, i: int) -> bytes:
     if type(spec) is not EpisodeSpec:
         raise ProtocolError("bad_field", f"act.resets[{i}]: expected an EpisodeSpec, got "
                             f"{describe(spec)}")
-    for name in ("env", "seed", "robots", "obstacles"):
+    for name in ("env", "seed", "robots"):
         if type(getattr(spec, name)) is not int:
             raise ProtocolError("bad_field", f"act.resets[{i}].{name}: expected an integer, got "
                                 f"{describe(getattr(spec, name))}")
-    for name in ("gate_opening_m", "failure_max_fraction"):
-        if type(getattr(spec, name)) not in (int, float):
-            raise ProtocolError("bad_field", f"act.resets[{i}].{name}: expected a number, got "
-                                f"{describe(getattr(spec, name))}")
-    if spec.scenario not in SCENARIOS:
-        raise ProtocolError("bad_field", f"act.resets[{i}].scenario: {spec.scenario!r} is not one "
-                            f"of {', '.join(map(repr, SCENARIOS))}")
+    if type(spec.failure_max_fraction) not in (int, float):
+        raise ProtocolError("bad_field", f"act.resets[{i}].failure_max_fraction: expected a number, "
+                            f"got {describe(spec.failure_max_fraction)}")
+    if type(spec.scenario) is not str or not isinstance(spec.params, ScenarioParams):
+        raise ProtocolError("bad_field", f"act.resets[{i}]: scenario {describe(spec.scenario)} with "
+                            f"parameters {describe(spec.params)}")
+    name, params = spec.scenario.encode(), msgpack.packb(dataclasses.asdict(spec.params))
+    if len(name) > MAX_NAME_BYTES or len(params) > MAX_PARAMS_BYTES:
+        raise ProtocolError("too_large", f"act.resets[{i}]: a {len(name)}-byte name and {len(params)} "
+                            f"bytes of parameters, limits {MAX_NAME_BYTES} and {MAX_PARAMS_BYTES}")
     try:
-        return RESET.pack(spec.seed, spec.gate_opening_m, spec.failure_max_fraction, spec.env,
-                          spec.robots, spec.obstacles, SCENARIOS.index(spec.scenario))
+        return RESET.pack(spec.seed, spec.failure_max_fraction, spec.env, spec.robots, len(name),
+                          len(params)) + name + params
     except struct.error:  # a value beyond its field's width: out of range
         raise ProtocolError("bad_field", f"act.resets[{i}]: a value is outside its range "
                             f"({spec})") from None

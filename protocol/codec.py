@@ -46,8 +46,9 @@ from protocol.messages import (
     Welcome,
     filler,
 )
+from protocol.scenarios import FLAT_KEYS, flat_values, from_flat, other_values
 from protocol.schema import SchemaError, from_dict, to_dict
-from protocol.world import EpisodeSpec, WorldSettings
+from protocol.world import GATE_OPEN_M, EpisodeSpec, WorldSettings
 
 __all__ = ["MAX_ENVS", "MAX_MESSAGE_BYTES", "MAX_SEQ", "MAX_STR_LEN", "TRANSPORT_LIMIT_BYTES",
            "ProtocolError", "decode", "encode", "frame_version"]
@@ -296,7 +297,7 @@ def _decode_step(body: dict) -> Step:
 def _encode_act(msg: Act) -> dict[str, Any]:
     if type(msg.resets) is not tuple:
         raise ProtocolError("bad_field", f"act.resets: expected a tuple, got {describe(msg.resets)}")
-    resets = [to_dict(spec) for spec in msg.resets]
+    resets = [_reset_map(spec) if type(spec) is EpisodeSpec else to_dict(spec) for spec in msg.resets]
     _decode_resets(resets)
     return {
         "v": MAP_VERSION,
@@ -320,8 +321,41 @@ def _decode_resets(resets: Any) -> tuple[EpisodeSpec, ...]:
         raise ProtocolError("bad_field", f"act.resets: expected a list, got {describe(resets)}")
     if not resets:  # most Acts start nothing; building the empty tuple and set cost 1.2 us
         return ()
-    return binary.check_resets(
-        tuple(from_dict(EpisodeSpec, m, f"act.resets[{i}]") for i, m in enumerate(resets)))
+    return binary.check_resets(tuple(_reset_spec(m, f"act.resets[{i}]") for i, m in enumerate(resets)))
+
+
+@dataclasses.dataclass(frozen=True)
+class ResetMap:
+    """An EpisodeSpec as version 1 spells it: the built-in scenarios' parameters are keys of
+    their own (``protocol.scenarios.FLAT_KEYS``), sent whatever the scenario, as before scenarios
+    were plug-ins; a plug-in's travel under ``params``."""
+
+    env: int
+    seed: int
+    robots: int
+    scenario: str = "open"
+    obstacles: int = 0
+    gate_opening_m: float = GATE_OPEN_M
+    failure_max_fraction: float = 0.0
+    params: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+
+def _reset_map(spec: EpisodeSpec) -> dict[str, Any]:
+    """The version-1 map of ``spec``, key for key what it was before plug-ins for a built-in."""
+    plain = {"env": spec.env, "seed": spec.seed, "robots": spec.robots, "scenario": spec.scenario,
+             **flat_values(spec.params), "failure_max_fraction": spec.failure_max_fraction}
+    others = other_values(spec.params)
+    return {**plain, "params": others} if others else plain
+
+
+def _reset_spec(data: Any, path: str) -> EpisodeSpec:
+    m = from_dict(ResetMap, data, path)
+    try:
+        params = from_flat(m.scenario, {key: getattr(m, key) for key in FLAT_KEYS if key in data}, m.params)
+        return EpisodeSpec(env=m.env, seed=m.seed, robots=m.robots, scenario=m.scenario, params=params,
+                           failure_max_fraction=m.failure_max_fraction)
+    except ValueError as err:
+        raise SchemaError(f"{path}: {err}") from None
 
 
 def _plain_body(msg: Hello | Welcome | Error | Goodbye) -> dict[str, Any]:

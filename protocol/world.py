@@ -8,20 +8,19 @@ physics constants that are not experiment choices (masses, traction) stay in ``s
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Literal
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, Literal
 
-SCENARIOS = ("open", "cylinders", "gate")
-"""Every scenario by name: the one list (the simulator's plug-ins, the CLI, the envs and the study read
-it). A name's place is its number on the v2 wire, so a new scenario is appended."""
-Scenario = Literal[SCENARIOS]
+from protocol.scenarios import (  # noqa: F401 (re-exported: the gate's and the discs' limits)
+    GATE_MIN_OPENING_M,
+    GATE_OPEN_M,
+    MAX_OBSTACLES,
+    make_params,
+    params_type,
+)
 
-#: Smallest gate opening, four cylinder diameters (docs/task.md, Scenarios).
-GATE_MIN_OPENING_M = 4.0
-#: An opening this wide spans the whole arena height: no wall in effect.
-GATE_OPEN_M = 10.0
 MAX_ROBOTS_PER_ENV = 64
-MAX_OBSTACLES = 64
 ATTACH_RADIUS_M = 0.6
 """Distance from the cylinder centre to an attached robot's centre, m (docs/task.md, Robots). A wire fact:
 the learner refuses a Step whose live robot is elsewhere (learner/step_checks.py)."""
@@ -59,7 +58,8 @@ class WorldSettings:
 
 @dataclass(frozen=True)
 class EpisodeSpec:
-    """One episode for one environment: its layout is a pure function of these fields."""
+    """One episode for one environment: its layout is a pure function of these fields. The one
+    description of an episode: the learner's director, the environments and both codecs build it."""
 
     env: int
     """Index of the environment inside the simulator process, 0 … n_envs-1."""
@@ -67,28 +67,27 @@ class EpisodeSpec:
     """Episode seed, 0 … 2**63-1: cylinder, goal, attachment offset, obstacles, failures."""
     robots: int
     """Number of robots attached to the cylinder."""
-    scenario: Scenario = "open"
-    obstacles: int = 0
-    """cylinders scenario: number of static 0.5 m discs."""
-    gate_opening_m: float = GATE_OPEN_M
-    """gate scenario: width of the one opening in the wall, m."""
+    scenario: str = "open"
+    """A registered scenario's name (protocol.scenarios)."""
+    params: Any = field(default_factory=dict)
+    """Its parameters: its ``ScenarioParams``, or a mapping of them that becomes one (unset keys
+    take their defaults)."""
     failure_max_fraction: float = 0.0
     """Up to floor(fraction * robots) robots fail at a tick ~ U[0, 2250)."""
 
     def __post_init__(self) -> None:
+        kind = params_type(self.scenario)
+        if isinstance(self.params, Mapping):
+            object.__setattr__(self, "params", make_params(self.scenario, self.params))
+        elif type(self.params) is not kind:
+            raise ValueError(f"params: expected {kind.__name__} for scenario {self.scenario}, got "
+                             f"{type(self.params).__name__}")
         if not 0 <= self.env < 65536:
             raise ValueError(f"env must be in [0, 65535], got {self.env}")
         if not 0 <= self.seed < 2**63:
             raise ValueError(f"seed must be in [0, 2**63), got {self.seed}")
         if not 1 <= self.robots <= MAX_ROBOTS_PER_ENV:
             raise ValueError(f"robots must be in [1, {MAX_ROBOTS_PER_ENV}], got {self.robots}")
-        if not 0 <= self.obstacles <= MAX_OBSTACLES:
-            raise ValueError(f"obstacles must be in [0, {MAX_OBSTACLES}], got {self.obstacles}")
-        if not GATE_MIN_OPENING_M <= self.gate_opening_m <= GATE_OPEN_M:
-            raise ValueError(
-                f"gate_opening_m must be in [{GATE_MIN_OPENING_M}, {GATE_OPEN_M}], "
-                f"got {self.gate_opening_m}"
-            )
         if not 0.0 <= self.failure_max_fraction <= 1.0:
             raise ValueError(
                 f"failure_max_fraction must be in [0, 1], got {self.failure_max_fraction}"

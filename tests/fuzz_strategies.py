@@ -117,10 +117,12 @@ worlds = st.builds(
     WorldSettings, proximity=st.sampled_from(["paper", "original"]),
     goal=st.sampled_from(["random", "fixed"]), proximity_penalty=st.sampled_from(["paper", "original"]),
     success_radius_m=st.floats(0.1, 19.9), max_ticks=st.integers(1, 10**6))
-specs = st.builds(
+SCENARIO_PARAMS = {"open": st.just({}), "cylinders": st.fixed_dictionaries({"obstacles": st.integers(0, 64)}),
+                   "gate": st.fixed_dictionaries({"gate_opening_m": st.floats(4.0, 10.0)})}
+"""Each built-in scenario's parameters, drawn over their whole range."""
+specs = st.sampled_from(sorted(SCENARIO_PARAMS)).flatmap(lambda scenario: st.builds(
     EpisodeSpec, env=st.integers(0, 3), seed=st.integers(0, 2**63 - 1), robots=st.integers(1, 8),
-    scenario=st.sampled_from(["open", "cylinders", "gate"]), obstacles=st.integers(0, 64),
-    gate_opening_m=st.floats(4.0, 10.0), failure_max_fraction=st.floats(0.0, 1.0))
+    scenario=st.just(scenario), params=SCENARIO_PARAMS[scenario], failure_max_fraction=st.floats(0.0, 1.0)))
 resets = st.lists(specs, max_size=3, unique_by=lambda spec: spec.env).map(tuple)
 
 

@@ -74,9 +74,18 @@ def make_act(rows: int = 6, seq: int = 7, resets: tuple[EpisodeSpec, ...] = ()) 
 
 
 RESETS = (
-    EpisodeSpec(env=1, seed=2**62, robots=8, scenario="cylinders", obstacles=4),
-    EpisodeSpec(env=2, seed=0, robots=2, scenario="gate", gate_opening_m=4.5),
+    EpisodeSpec(env=1, seed=2**62, robots=8, scenario="cylinders", params={"obstacles": 4}),
+    EpisodeSpec(env=2, seed=0, robots=2, scenario="gate", params={"gate_opening_m": 4.5}),
 )
+
+
+def reset_map(spec: EpisodeSpec) -> dict[str, Any]:
+    """A reset as docs/protocol.md's version 1 lays it out: every built-in's parameter is a key of
+    its own, at its default where the scenario has no such parameter."""
+    return {"env": spec.env, "seed": spec.seed, "robots": spec.robots, "scenario": spec.scenario,
+            "obstacles": getattr(spec.params, "obstacles", 0),
+            "gate_opening_m": getattr(spec.params, "gate_opening_m", 10.0),
+            "failure_max_fraction": spec.failure_max_fraction}
 
 MESSAGES = {
     "hello": Hello(sim_name="sim-α", n_envs=3, pid=4242),
@@ -212,10 +221,10 @@ BAD_FRAMES = {
     "episode_spec_unknown_scenario": (
         frame(make_act(), set_key("resets", [{"env": 0, "seed": 1, "robots": 4, "scenario": "x"}])),
         "bad_field",
-        "act.resets[0].scenario",
+        "act.resets[0]: scenario: 'x' is not one of",
     ),
     "episode_spec_env_twice": (
-        frame(make_act(), set_key("resets", [dataclasses.asdict(RESETS[0])] * 2)),
+        frame(make_act(), set_key("resets", [reset_map(RESETS[0])] * 2)),
         "bad_field",
         "act.resets[1].env",
     ),
@@ -367,7 +376,7 @@ def reference_frame(msg: Message) -> bytes:
         body.update((name, wire_map(getattr(msg, name))) for name in STEP_WIRE_ORDER)
     elif isinstance(msg, Act):
         body.update(seq=msg.seq, actions=wire_map(msg.actions),
-                    resets=[dataclasses.asdict(spec) for spec in msg.resets])
+                    resets=[reset_map(spec) for spec in msg.resets])
     else:  # the handshake's version keys are left out at their version-1 values
         body.update((k, v) for k, v in dataclasses.asdict(msg).items() if ABSENT.get(k, ()) != v)
     return msgpack.packb(body)

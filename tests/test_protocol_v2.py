@@ -22,10 +22,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from protocol.binary import FIELDS, SCENARIOS, STEP_HEADER
-from protocol.codec import ProtocolError, decode, encode, frame_version
+from protocol.binary import FIELDS, STEP_HEADER
+from protocol.codec import ProtocolError, ResetMap, decode, encode, frame_version
 from protocol.messages import Act, Message, Step
-from protocol.world import EpisodeSpec
+from protocol.scenarios import FLAT_KEYS
 from tests.fuzz_strategies import acts, messages, spoilt, steps, truncated
 from tests.test_protocol_codec import BAD_FRAMES, BAD_OUTGOING, MESSAGES, assert_same, frame, set_key
 
@@ -65,14 +65,20 @@ def documented_step(step: Step) -> bytes:
     return header + b"".join(getattr(step, name).tobytes() for name in (*floats, *ints, *rest))
 
 
+def documented_reset(seed: int, fraction: float, env: int, robots: int, scenario: str,
+                     params: dict) -> bytes:
+    """<QdIIBH: seed, failure_max_fraction, env, robots, the name's and the parameters' byte
+    counts; then the name (UTF-8) and the parameters, a msgpack map of every one of them."""
+    name, packed = scenario.encode(), msgpack.packb(params)
+    return struct.pack("<QdIIBH", seed, fraction, env, robots, len(name), len(packed)) + name + packed
+
+
 def documented_act(act: Act) -> bytes:
-    """Header <HHIQI (version 2, kind 'A', rows, seq, resets), the actions, then one <QddIIII
-    record per reset: seed, gate_opening_m, failure_max_fraction, env, robots, obstacles,
-    scenario (0 open, 1 cylinders, 2 gate)."""
+    """Header <HHIQI (version 2, kind 'A', rows, seq, resets), the actions, then one record per
+    reset."""
     header = struct.pack("<HHIQI", 2, ord("A"), len(act.actions), act.seq, len(act.resets))
-    records = [struct.pack("<QddIIII", s.seed, s.gate_opening_m, s.failure_max_fraction, s.env,
-                           s.robots, s.obstacles, ("open", "cylinders", "gate").index(s.scenario))
-               for s in act.resets]
+    records = [documented_reset(s.seed, s.failure_max_fraction, s.env, s.robots, s.scenario,
+                                dataclasses.asdict(s.params)) for s in act.resets]
     return header + act.actions.tobytes() + b"".join(records)
 
 
@@ -100,7 +106,7 @@ STEP_ROWS = {"obs": "R", "reward": "R", "alive": "R", "robot_pose": "R", "obstac
 WIDTHS = {"goal": 2, "cylinder": 3, "obs": 31, "robot_pose": 3, "obstacles": 3, "walls": 5, "actions": 2}
 CODES = {name: dtype.str for dtype, name, _, _ in FIELDS} | {"actions": "<f4"}
 INT_FIELDS = ("env", "seed", "robots", "obstacles")
-SPEC_DEFAULTS = {f.name: f.default for f in dataclasses.fields(EpisodeSpec)}
+SPEC_DEFAULTS = {f.name: f.default for f in dataclasses.fields(ResetMap)} | {"params": {}}
 
 
 class NoCounterpart(Exception):
@@ -158,6 +164,8 @@ def _array(body: dict, name: str) -> tuple[int, bytes]:
 
 
 def _record(spec: object) -> bytes:
+    """A version-1 reset's record: its scenario's own flat keys become parameters; another
+    scenario's, unless at its default, have no place in version 2."""
     if type(spec) is not dict or not set(spec) <= set(SPEC_DEFAULTS):
         raise NoCounterpart
     values = {**SPEC_DEFAULTS, **spec}
@@ -167,13 +175,16 @@ def _record(spec: object) -> bytes:
     floats = [values["gate_opening_m"], values["failure_max_fraction"]]
     if any(type(v) is not int for v in ints) or any(type(v) not in (int, float) for v in floats):
         raise NoCounterpart
-    if type(values["scenario"]) is not str:
+    scenario, extra = values["scenario"], values["params"]
+    if type(scenario) is not str or type(extra) is not dict:
         raise NoCounterpart
-    scenario = SCENARIOS.index(values["scenario"]) if values["scenario"] in SCENARIOS else len(SCENARIOS)
-    env, seed, robots, obstacles = ints
+    own = {key: values[key] for key, owner in FLAT_KEYS.items() if owner == scenario and key in spec}
+    if any(values[key] != SPEC_DEFAULTS[key] for key in FLAT_KEYS if key not in own) or own.keys() & extra:
+        raise NoCounterpart
+    env, seed, robots, _ = ints
     try:
-        return struct.pack("<QddIIII", seed, *floats, env, robots, obstacles, scenario)
-    except struct.error:  # a value beyond its field's width: no counterpart
+        return documented_reset(seed, floats[1], env, robots, scenario, {**own, **extra})
+    except (struct.error, OverflowError, TypeError, ValueError):  # beyond a field's width
         raise NoCounterpart from None
 
 

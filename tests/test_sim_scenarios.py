@@ -8,7 +8,9 @@ from dataclasses import fields
 import numpy as np
 import pytest
 
-from protocol.world import SCENARIOS, EpisodeSpec, WorldSettings
+from protocol import scenarios as wire
+from protocol.scenarios import FLAT_KEYS, from_flat
+from protocol.world import EpisodeSpec, WorldSettings
 from sim_server.layout import (
     CYLINDER_START_X_M,
     CYLINDER_START_Y_M,
@@ -32,8 +34,9 @@ FOOTPRINT_M = ATTACH_RADIUS_M + ROBOT_RADIUS_M
 
 def spec_for(scenario: str, seed: int, **overrides) -> EpisodeSpec:
     """A spec that exercises every option of ``scenario``, plus failures."""
-    options = {"obstacles": 4, "gate_opening_m": 5.0, "failure_max_fraction": 0.5, "robots": 6}
-    return EpisodeSpec(env=0, seed=seed, scenario=scenario, **{**options, **overrides})
+    options = {"obstacles": 4, "gate_opening_m": 5.0, "failure_max_fraction": 0.5, "robots": 6, **overrides}
+    flat = {key: options.pop(key) for key in FLAT_KEYS}
+    return EpisodeSpec(env=0, seed=seed, scenario=scenario, params=from_flat(scenario, flat, {}), **options)
 
 
 def layout_bytes(layout: Layout) -> list[bytes]:
@@ -148,8 +151,8 @@ def test_failures_are_drawn_within_spec(robots, fraction):
 
 
 def test_registry_knows_every_scenario_and_refuses_unknown_ones():
-    assert set(scenario_names()) == set(SCENARIOS) == {"open", "cylinders", "gate"}
-    assert get_scenario("gate").name == "gate"
+    assert set(scenario_names()) == set(wire.names()) >= {"open", "cylinders", "gate"}
+    assert get_scenario("gate").params is wire.params_type("gate")
     with pytest.raises(ValueError, match="unknown scenario 'maze'"):
         get_scenario("maze")
 

@@ -131,9 +131,9 @@ def test_matches_box2d_ray_casts_on_random_scenes(proximity):
     settings = WorldSettings(proximity=proximity)
     model = sensor_model(settings)
     specs = [EpisodeSpec(env=0, seed=11, robots=6, scenario="open"),
-             EpisodeSpec(env=1, seed=12, robots=8, scenario="cylinders", obstacles=6),
-             EpisodeSpec(env=2, seed=13, robots=4, scenario="gate", gate_opening_m=4.0),
-             EpisodeSpec(env=3, seed=14, robots=10, scenario="cylinders", obstacles=12)]
+             EpisodeSpec(env=1, seed=12, robots=8, scenario="cylinders", params={"obstacles": 6}),
+             EpisodeSpec(env=2, seed=13, robots=4, scenario="gate", params={"gate_opening_m": 4.0}),
+             EpisodeSpec(env=3, seed=14, robots=10, scenario="cylinders", params={"obstacles": 12})]
     envs = VecEnv(len(specs), settings)
     step = envs.apply(Act(seq=0, actions=np.zeros((0, 2), np.float32), resets=tuple(specs)))
     rng = np.random.default_rng(0)

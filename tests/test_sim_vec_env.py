@@ -101,7 +101,7 @@ def test_success_ends_the_episode_as_terminal():
 def test_first_step_observations_match_the_world():
     envs = VecEnv(2, WorldSettings())
     specs = (EpisodeSpec(env=0, seed=3, robots=5),
-             EpisodeSpec(env=1, seed=4, robots=3, scenario="cylinders", obstacles=2))
+             EpisodeSpec(env=1, seed=4, robots=3, scenario="cylinders", params={"obstacles": 2}))
     step = advance(envs, envs.initial(), *specs)
     assert list(step.obstacle_counts) == [0, 2] and len(step.obstacles) == 2
     for env, rows in enumerate((slice(0, 5), slice(5, 8))):
@@ -134,7 +134,7 @@ def run_three(reset_middle_at: int | None) -> list[Step]:
     """Three envs stepped 40 ticks with random actions, env 1 restarted at one tick."""
     envs = VecEnv(3, WorldSettings())
     rngs = [np.random.default_rng(e) for e in range(3)]
-    specs = [EpisodeSpec(env=e, seed=10 + e, robots=3 + e, scenario="cylinders", obstacles=3)
+    specs = [EpisodeSpec(env=e, seed=10 + e, robots=3 + e, scenario="cylinders", params={"obstacles": 3})
              for e in range(3)]
     steps = [advance(envs, envs.initial(), *specs)]
     for tick in range(40):
@@ -158,8 +158,8 @@ def test_resetting_one_env_leaves_the_others_untouched():
 def random_steps(envs: VecEnv, n_ticks: int) -> Iterator[Step]:
     """Mixed scenarios, failures and restarts at pseudo-random moments, random actions."""
     rng = np.random.default_rng(5)
-    scenarios = [{"scenario": "open"}, {"scenario": "cylinders", "obstacles": 4},
-                 {"scenario": "gate", "gate_opening_m": 4.0}]
+    scenarios = [{"scenario": "open"}, {"scenario": "cylinders", "params": {"obstacles": 4}},
+                 {"scenario": "gate", "params": {"gate_opening_m": 4.0}}]
     step = envs.initial()
     yield step
     for tick in range(n_ticks):

@@ -15,9 +15,10 @@ from learner.atomic import StorageError, write_text_atomically
 from learner.checkpoint import is_onnx
 from learner.config import ConfigError, ExperimentConfig, load_config, parse_yaml, resumed_config
 from learner.run_dir import CONFIG_FILE, MESSAGE_LOG_FILE, new_run_dir
+from protocol import scenarios
 from protocol.log import MessageLogError
 from protocol.messages import PROTOCOL_VERSIONS
-from protocol.world import MAX_ATTACHED_ROBOTS, SCENARIOS
+from protocol.world import MAX_ATTACHED_ROBOTS
 from tether.extras import extra_for
 from tether.launch import LaunchError
 from tether.lifetime import unwind_on_sigterm
@@ -140,7 +141,10 @@ def _parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--episodes", type=_count, default=100)
     evaluate.add_argument("--robots", type=int, default=4,
                           help=f"robots on the cylinder, 1 … {MAX_ATTACHED_ROBOTS}")
-    evaluate.add_argument("--scenario", choices=SCENARIOS, default="open")
+    evaluate.add_argument("--scenario", choices=scenarios.names(), default="open",
+                          help=f"a plug-in's too, once ${scenarios.PLUGINS_ENV} names its module")
+    evaluate.add_argument("--scenario-param", action="append", default=[], metavar="KEY=VALUE",
+                          help="a parameter of the scenario, e.g. width_m=2 (repeatable)")
     evaluate.add_argument("--obstacles", type=int, default=None, help="cylinders scenario: discs")
     evaluate.add_argument("--gate-opening", type=float, default=None, help="gate scenario: width, m")
     evaluate.add_argument("--failures", type=float, default=0.0, help="max share of robots failing")
@@ -269,13 +273,14 @@ def _config_options(parser: argparse.ArgumentParser) -> None:
                              "(--set episodes.count=N may extend it)")
 
 
-def _overrides(pairs: list[str]) -> dict[str, Any]:
+def _overrides(pairs: list[str], option: str = "--set", prefix: str = "") -> dict[str, Any]:
+    """Dotted config overrides from ``option``'s KEY=VALUE pairs, each key under ``prefix``."""
     overrides = {}
     for pair in pairs:
         key, sep, value = pair.partition("=")
         if not sep or not key:
-            raise ConfigError(f"--set expects KEY=VALUE, got {pair!r}")
-        overrides[key.strip()] = parse_yaml(value)
+            raise ConfigError(f"{option} expects KEY=VALUE, got {pair!r}")
+        overrides[prefix + key.strip()] = parse_yaml(value)
     return overrides
 
 
@@ -408,6 +413,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         overrides["episodes.obstacles"] = args.obstacles
     if args.gate_opening is not None:
         overrides["episodes.gate_opening_m"] = args.gate_opening
+    overrides.update(_overrides(args.scenario_param, "--scenario-param", "episodes.scenario_params."))
     # Refuse bad input before a learner and simulators start: the config, the directories,
     # the checkpoint.
     config = load_config(args.config, overrides)

@@ -148,6 +148,7 @@ def trained_episodes(trained: ExperimentConfig) -> dict[str, Any]:
         "obstacles": plan.obstacles,
         "gate_opening_m": plan.gate_curriculum.end_m if plan.gate_curriculum.enabled
         else plan.gate_opening_m,
+        "scenario_params": plan.scenario_params,
         "failure_max_fraction": plan.failure_max_fraction,
     }
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib
 import pkgutil
 
+from protocol.scenarios import load_plugins
 from sim_server.scenarios.base import SCENARIOS, Disc, Scenario, Statics
 
 for _module in pkgutil.iter_modules(__path__):
@@ -17,7 +18,9 @@ def scenario_names() -> tuple[str, ...]:
 
 
 def get_scenario(name: str) -> Scenario:
-    """The scenario registered as ``name``; ValueError naming the known ones otherwise."""
+    """The scenario registered as ``name`` (the plug-ins loaded first); ValueError naming the
+    known ones otherwise."""
+    load_plugins()
     try:
         return SCENARIOS[name]
     except KeyError:

@@ -3,9 +3,11 @@
 As in VMAS's ``BaseScenario``, the framework owns the episode's lifecycle (seeding, the
 cylinder, the goal, the robots, failures, stepping) and a scenario only describes what it adds
 to the arena: static discs and boxes, drawn from the episode's generator, and what of them a
-centralised critic's global state shows (tether.envs.state). A new scenario is one new module in
-this package that subclasses ``Scenario`` and decorates it with ``@register``, its name appended
-to ``protocol.world.SCENARIOS``, the wire's list of names.
+centralised critic's global state shows (tether.envs.state). A new scenario is one module, in
+this package or anywhere ``TETHER_PLUGINS`` names (docs/scenarios.md): its parameter type, a
+``protocol.scenarios.ScenarioParams``, and a ``Scenario`` subclass decorated with ``@register``,
+which registers both. Nothing here imports Box2D, so the learner may import a plug-in for its
+parameter type.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from typing import ClassVar, NamedTuple
 
 import numpy as np
 
-from protocol.world import SCENARIOS as NAMES
+from protocol import scenarios as wire
 from protocol.world import EpisodeSpec
 
 
@@ -45,8 +47,9 @@ def statics(discs: list[tuple[float, float, float]], boxes: list[tuple[float, ..
 class Scenario(ABC):
     """A kind of arena: what stands between the cylinder's start and the goal."""
 
-    name: ClassVar[str]
-    """The name an ``EpisodeSpec.scenario`` selects this scenario by."""
+    params: ClassVar[type[wire.ScenarioParams]]
+    """Its parameter type, whose ``name`` an ``EpisodeSpec.scenario`` selects this scenario by;
+    ``place`` reads ``spec.params``, one of these."""
 
     @abstractmethod
     def place(self, spec: EpisodeSpec, rng: np.random.Generator, keep_clear: Disc) -> Statics:
@@ -68,10 +71,20 @@ SCENARIOS: dict[str, Scenario] = {}
 
 
 def register(cls: type[Scenario]) -> type[Scenario]:
-    """Class decorator: make ``cls`` selectable by its ``name``, one of the wire's."""
-    if cls.name not in NAMES:
-        raise ValueError(f"scenario {cls.name!r} is not one of protocol.world.SCENARIOS: {', '.join(NAMES)}")
-    if cls.name in SCENARIOS:
-        raise ValueError(f"scenario {cls.name!r} is registered twice")
-    SCENARIOS[cls.name] = cls()
+    """Class decorator: make ``cls`` selectable by its parameter type's name, and register that
+    type on the wire's side too unless it is a built-in's (protocol.scenarios holds those)."""
+    name = cls.params.name
+    if name in SCENARIOS:
+        raise ValueError(f"scenario {name!r} is registered twice")
+    if name not in wire.REGISTERED:
+        wire.register(cls.params)
+    elif wire.REGISTERED[name] is not cls.params:
+        raise ValueError(f"scenario {name!r} is registered with another parameter type")
+    SCENARIOS[name] = cls()
     return cls
+
+
+def unregister(name: str) -> None:
+    """Forget scenario ``name`` on both sides (one registered for one test)."""
+    del SCENARIOS[name]
+    wire.unregister(name)

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from protocol.scenarios import CylindersParams
 from protocol.world import EpisodeSpec
 from sim_server.physics import ARENA_HALF_LENGTH_M, ARENA_HALF_WIDTH_M
 from sim_server.scenarios.base import Disc, Scenario, Statics, register, statics
@@ -20,18 +21,18 @@ OBSTACLE_Y_RANGE_M = (-4.115, 4.115)
 
 @register
 class Cylinders(Scenario):
-    """``spec.obstacles`` static discs; they may overlap each other and form non-convex traps.
+    """``spec.params.obstacles`` static discs; they may overlap each other and form non-convex traps.
 
     A disc drawn over the start footprint (possible only when both the cylinder and the disc
     are drawn at the near ends of their ranges) is drawn again, so that no episode starts with
     bodies inside each other; discs that overlap each other are kept, as docs/task.md (Scenarios) allows.
     """
 
-    name = "cylinders"
+    params = CylindersParams
 
     def place(self, spec: EpisodeSpec, rng: np.random.Generator, keep_clear: Disc) -> Statics:
         discs = []
-        while len(discs) < spec.obstacles:
+        while len(discs) < spec.params.obstacles:
             x = rng.uniform(*OBSTACLE_X_RANGE_M)
             y = rng.uniform(*OBSTACLE_Y_RANGE_M)
             if math.hypot(x - keep_clear.x, y - keep_clear.y) >= keep_clear.radius + OBSTACLE_RADIUS_M:
@@ -40,8 +41,8 @@ class Cylinders(Scenario):
 
     def state_bounds(self, spec: EpisodeSpec) -> tuple[list[float], list[float]]:
         """Each disc's centre x, y (its radius is always the same)."""
-        return ([-ARENA_HALF_LENGTH_M, -ARENA_HALF_WIDTH_M] * spec.obstacles,
-                [ARENA_HALF_LENGTH_M, ARENA_HALF_WIDTH_M] * spec.obstacles)
+        return ([-ARENA_HALF_LENGTH_M, -ARENA_HALF_WIDTH_M] * spec.params.obstacles,
+                [ARENA_HALF_LENGTH_M, ARENA_HALF_WIDTH_M] * spec.params.obstacles)
 
     def state(self, placed: Statics) -> np.ndarray:
         return placed.discs[:, :2].reshape(-1)

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from protocol.scenarios import GateParams
 from protocol.world import EpisodeSpec
 from sim_server.physics import ARENA_HALF_LENGTH_M, ARENA_HALF_WIDTH_M
 from sim_server.scenarios.base import Disc, Scenario, Statics, register, statics
@@ -19,7 +20,7 @@ GATE_X_RANGE_M = (-5.0, 0.0)
 @register
 class Gate(Scenario):
     """A 0.5 m wall spanning the arena's height at x ~ U[-5, 0], with one opening of width
-    ``spec.gate_opening_m`` centred at y ~ U[-5 + w/2, 5 - w/2].
+    ``spec.params.gate_opening_m`` centred at y ~ U[-5 + w/2, 5 - w/2].
 
     The wall is one box below the opening and one above it (a box of zero height is left out,
     so a 10 m opening is no wall at all). Heights are measured on the arena's outer border, as
@@ -27,14 +28,14 @@ class Gate(Scenario):
     over the start footprint (possible only near x = -5) is drawn again.
     """
 
-    name = "gate"
+    params = GateParams
 
     def place(self, spec: EpisodeSpec, rng: np.random.Generator, keep_clear: Disc) -> Statics:
         half_thickness = GATE_THICKNESS_M / 2.0
         x = rng.uniform(*GATE_X_RANGE_M)
         while x - half_thickness < keep_clear.x + keep_clear.radius:
             x = rng.uniform(*GATE_X_RANGE_M)
-        half_opening = spec.gate_opening_m / 2.0
+        half_opening = spec.params.gate_opening_m / 2.0
         centre = rng.uniform(-ARENA_HALF_WIDTH_M + half_opening, ARENA_HALF_WIDTH_M - half_opening)
         spans = [(-ARENA_HALF_WIDTH_M, centre - half_opening),
                  (centre + half_opening, ARENA_HALF_WIDTH_M)]

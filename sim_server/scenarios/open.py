@@ -4,15 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 
+from protocol.scenarios import OpenParams
 from protocol.world import EpisodeSpec
 from sim_server.scenarios.base import Disc, Scenario, Statics, register, statics
 
 
 @register
 class Open(Scenario):
-    """No obstacles; ``spec.obstacles`` and ``spec.gate_opening_m`` are not used."""
+    """No obstacles, no parameters."""
 
-    name = "open"
+    params = OpenParams
 
     def place(self, spec: EpisodeSpec, rng: np.random.Generator, keep_clear: Disc) -> Statics:
         return statics([], [])

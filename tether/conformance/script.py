@@ -40,12 +40,12 @@ SCRIPT: tuple[Scripted, ...] = (
     Scripted(EpisodeSpec(env=0, seed=1, robots=1, scenario="open")),
     Scripted(EpisodeSpec(env=0, seed=44, robots=2, scenario="open", failure_max_fraction=0.75),
              after_idle=True),
-    Scripted(EpisodeSpec(env=0, seed=1, robots=4, scenario="cylinders", obstacles=1)),
-    Scripted(EpisodeSpec(env=0, seed=17, robots=8, scenario="cylinders", obstacles=4,
+    Scripted(EpisodeSpec(env=0, seed=1, robots=4, scenario="cylinders", params={"obstacles": 1})),
+    Scripted(EpisodeSpec(env=0, seed=17, robots=8, scenario="cylinders", params={"obstacles": 4},
                          failure_max_fraction=0.75), after_idle=True),
-    Scripted(EpisodeSpec(env=0, seed=6, robots=4, scenario="gate", gate_opening_m=4.0,
+    Scripted(EpisodeSpec(env=0, seed=6, robots=4, scenario="gate", params={"gate_opening_m": 4.0},
                          failure_max_fraction=0.75)),
-    Scripted(EpisodeSpec(env=0, seed=1, robots=8, scenario="gate", gate_opening_m=10.0),
+    Scripted(EpisodeSpec(env=0, seed=1, robots=8, scenario="gate", params={"gate_opening_m": 10.0}),
              after_idle=True),
 )
 """The session's episodes, handed out in this order to whichever env is free."""

@@ -12,33 +12,34 @@ torch here; ``sim_server`` brings Box2D.
 
 from __future__ import annotations
 
+from typing import Any
+
 from protocol.actions import ActionScale
-from protocol.world import GATE_OPEN_M, Scenario, WorldSettings
+from protocol.world import WorldSettings
 from tether.envs.config import WorldConfig, world_config
 from tether.envs.parallel import TetherParallelEnv
 from tether.envs.vector import TetherVectorEnv
 
 
-def parallel_env(scenario: Scenario = "open", robots: int = 4, obstacles: int = 0,
-                 gate_opening_m: float = GATE_OPEN_M, failures: float = 0.0,
+def parallel_env(scenario: str = "open", robots: int = 4, failures: float = 0.0,
                  continuous: bool = False, max_ticks: int = 4500,
                  render_mode: str | None = None, *, world: WorldSettings | None = None,
-                 action_scale: ActionScale = "paper") -> TetherParallelEnv:
+                 action_scale: ActionScale = "paper", **params: Any) -> TetherParallelEnv:
     """One world, one agent per robot. ``failures``: the largest fraction of robots that may
     fail in an episode; ``continuous``: Box(-1, 1, (2,)) actions instead of Discrete(9);
-    ``world``: the other world variants (``max_ticks`` overrides its time limit)."""
-    config = world_config(scenario, robots, obstacles, gate_opening_m, failures, max_ticks, world)
+    ``world``: the other world variants (``max_ticks`` overrides its time limit); ``params``:
+    the scenario's (``obstacles=3``, ``gate_opening_m=4.0``, a plug-in's)."""
+    config = world_config(scenario, robots, failures, max_ticks, world, **params)
     return TetherParallelEnv(config, continuous=continuous, action_scale=action_scale,
                              render_mode=render_mode)
 
 
-def vector_env(worlds: int = 8, scenario: Scenario = "open", robots: int = 4, obstacles: int = 0,
-               gate_opening_m: float = GATE_OPEN_M, failures: float = 0.0,
+def vector_env(worlds: int = 8, scenario: str = "open", robots: int = 4, failures: float = 0.0,
                continuous: bool = False, max_ticks: int = 4500,
                render_mode: str | None = None, *, world: WorldSettings | None = None,
-               action_scale: ActionScale = "paper") -> TetherVectorEnv:
+               action_scale: ActionScale = "paper", **params: Any) -> TetherVectorEnv:
     """``worlds`` worlds stepped together; one slot per robot (``num_envs = worlds × robots``)."""
-    config = world_config(scenario, robots, obstacles, gate_opening_m, failures, max_ticks, world)
+    config = world_config(scenario, robots, failures, max_ticks, world, **params)
     return TetherVectorEnv(config, worlds, continuous=continuous, action_scale=action_scale,
                            render_mode=render_mode)
 

@@ -20,6 +20,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from protocol.scenarios import PLUGINS_ENV
 from tether.lifetime import ending_with_this_process, stop_process_group
 from tether.study.estimate import estimate_s, measured_scale, unit_cpus
 from tether.study.results import (
@@ -93,8 +94,9 @@ def run_study(study_path: Path, out: Path, only: list[str] | None = None,
     os.environ[STUDY_ENV] = str(out)
     import ray
 
+    plugins = {PLUGINS_ENV: os.environ[PLUGINS_ENV]} if PLUGINS_ENV in os.environ else {}
     ray.init(address=address or "local", include_dashboard=False, log_to_driver=False,
-             runtime_env={"env_vars": {STUDY_ENV: str(out)}})
+             runtime_env={"env_vars": {STUDY_ENV: str(out), **plugins}})  # a cluster's nodes too
     try:
         return _Driver(out, study, found, ray).run()
     finally:

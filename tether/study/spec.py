@@ -16,8 +16,9 @@ from pathlib import Path
 from typing import Any
 
 from learner.config import LEARNING_POLICIES, ConfigError, load_config, read_yaml
+from protocol.scenarios import ScenarioParams, from_flat
 from protocol.schema import SchemaError, from_dict
-from protocol.world import GATE_MIN_OPENING_M, GATE_OPEN_M, Scenario
+from protocol.world import GATE_OPEN_M
 
 KIND_PATTERN = re.compile(r"^(?P<robots>[1-9]\d*)r-(?P<condition>[a-z][a-z0-9]*)$")
 """A training kind names the team size and the condition: ``4r-open``, ``8r-fail50``."""
@@ -39,9 +40,12 @@ class MethodTraining:
 class Condition:
     """A training condition, the part of a cell's name after the team size."""
 
-    scenario: Scenario = "open"
+    scenario: str = "open"
+    """open, cylinders, gate or a plug-in's (docs/scenarios.md)."""
     obstacles: int = 0
     """cylinders scenario: discs in every training episode."""
+    params: dict[str, Any] = field(default_factory=dict)
+    """The scenario's other parameters (a plug-in's), as `episodes.scenario_params`."""
     failures: float = 0.0
     """Up to this share of the robots fail in a training episode."""
     gate_curriculum: bool = False
@@ -49,15 +53,24 @@ class Condition:
     set: dict[str, Any] = field(default_factory=dict)
     """Further overrides for cells of this condition (e.g. more episodes for the gate)."""
 
+    def __post_init__(self) -> None:
+        self.settings()
+
+    def settings(self) -> ScenarioParams:
+        """The scenario's parameters in every training episode (the gate's before a curriculum)."""
+        return from_flat(self.scenario, {"obstacles": self.obstacles}, self.params)
+
 
 @dataclass(frozen=True)
 class TestPoint:
     """One test setting; robots left out means the team size the cell was trained with."""
 
     robots: int | None = None
-    scenario: Scenario = "open"
+    scenario: str = "open"
     obstacles: int = 0
     gate_opening_m: float = GATE_OPEN_M
+    params: dict[str, Any] = field(default_factory=dict, hash=False)
+    """The scenario's other parameters (a plug-in's); a point is hashed without them."""
     failures: float = 0.0
 
     def __post_init__(self) -> None:
@@ -65,18 +78,20 @@ class TestPoint:
             raise ValueError(f"robots must be >= 1, got {self.robots}")
         if not 0.0 <= self.failures <= 1.0:
             raise ValueError(f"failures must be in [0, 1], got {self.failures}")
-        if not GATE_MIN_OPENING_M <= self.gate_opening_m <= GATE_OPEN_M:
-            raise ValueError(f"gate_opening_m must be in [{GATE_MIN_OPENING_M}, {GATE_OPEN_M}]")
+        self.settings()
         if (self.scenario == "cylinders") != (self.obstacles > 0):
             raise ValueError("obstacles > 0 goes with scenario: cylinders, and only with it")
 
+    def settings(self) -> ScenarioParams:
+        """The scenario's parameters at this point."""
+        return from_flat(self.scenario, {"obstacles": self.obstacles,
+                                         "gate_opening_m": self.gate_opening_m}, self.params)
+
     @property
     def name(self) -> str:
-        """``4r-open``, ``2r-cyl4``, ``4r-gate4``, ``8r-open-fail25``."""
-        scene = {"open": "open", "cylinders": f"cyl{self.obstacles}",
-                 "gate": f"gate{self.gate_opening_m:g}"}[self.scenario]
+        """``4r-open``, ``2r-cyl4``, ``4r-gate4``, ``8r-open-fail25``: the scenario's ``tag``."""
         failing = f"-fail{round(self.failures * 100)}" if self.failures else ""
-        return f"{self.robots}r-{scene}{failing}"
+        return f"{self.robots}r-{self.settings().tag()}{failing}"
 
 
 @dataclass(frozen=True)
@@ -254,7 +269,7 @@ def _cell(study: Study, method: str, robots: int, condition_name: str, seed: int
     overrides = {**study.set, **study.training[method].set, **condition.set,
                  "name": name, "seed": seed, "progress_bar": False, "message_log": False,
                  "episodes.robots": robots, "episodes.scenario": condition.scenario,
-                 "episodes.obstacles": condition.obstacles,
+                 "episodes.obstacles": condition.obstacles, "episodes.scenario_params": condition.params,
                  "episodes.failure_max_fraction": condition.failures,
                  "episodes.gate_curriculum.enabled": condition.gate_curriculum}
     return Cell(name=name, method=method, seed=seed, robots=robots, condition=condition_name,

@@ -145,7 +145,8 @@ def _record(out: Path, study: Study, cell: Cell, point: TestPoint, count: int) -
 def _test_episodes(point: TestPoint) -> dict[str, Any]:
     """The test point as the ``episodes`` section of a run config."""
     return {"robots": point.robots, "scenario": point.scenario, "obstacles": point.obstacles,
-            "gate_opening_m": point.gate_opening_m, "failure_max_fraction": point.failures}
+            "gate_opening_m": point.gate_opening_m, "scenario_params": point.params,
+            "failure_max_fraction": point.failures}
 
 
 def _fresh(run_dir: Path) -> Path:

@@ -10,19 +10,15 @@ def kind_words(study: Study, kind: str) -> str:
     """``4r-fail50`` → "4 robots, up to 50 % failing"."""
     match = KIND_PATTERN.match(kind)
     condition = study.conditions[match["condition"]]
-    scene = {"open": "open arena", "cylinders": _obstacles(condition.obstacles),
-             "gate": "a gate narrowed by the curriculum" if condition.gate_curriculum else "a gate"}
+    if condition.scenario == "gate":  # its opening is the curriculum's, not one width
+        scene = "a gate narrowed by the curriculum" if condition.gate_curriculum else "a gate"
+    else:
+        scene = condition.settings().words()
     failing = f", up to {condition.failures * 100:g} % failing" if condition.failures else ""
-    return f"{match['robots']} robots, {scene[condition.scenario]}{failing}"
+    return f"{match['robots']} robots, {scene}{failing}"
 
 
 def point_words(point: TestPoint) -> str:
     """``4r-gate4`` → "4 robots, a gate 4 m wide"."""
-    scene = {"open": "open arena", "cylinders": _obstacles(point.obstacles),
-             "gate": f"a gate {point.gate_opening_m:g} m wide"}[point.scenario]
     failing = f", up to {point.failures * 100:g} % failing" if point.failures else ""
-    return f"{point.robots} robots, {scene}{failing}"
-
-
-def _obstacles(count: int) -> str:
-    return f"{count} cylinder obstacle{'s' if count != 1 else ''}"
+    return f"{point.robots} robots, {point.settings().words()}{failing}"
