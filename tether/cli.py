@@ -144,7 +144,7 @@ def _parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--scenario", choices=scenarios.names(), default="open",
                           help=f"a plug-in's too, once ${scenarios.PLUGINS_ENV} names its module")
     evaluate.add_argument("--scenario-param", action="append", default=[], metavar="KEY=VALUE",
-                          help="a parameter of the scenario, e.g. width_m=2 (repeatable)")
+                          help="a parameter of the scenario, e.g. obstacles=2 (repeatable)")
     evaluate.add_argument("--obstacles", type=int, default=None, help="cylinders scenario: discs")
     evaluate.add_argument("--gate-opening", type=float, default=None, help="gate scenario: width, m")
     evaluate.add_argument("--failures", type=float, default=0.0, help="max share of robots failing")
