@@ -72,12 +72,19 @@ def unregister(name: str) -> None:
     del _REGISTERED[name]
 
 
+class PluginError(ImportError):
+    """A module ``TETHER_PLUGINS`` names that does not import."""
+
+
 def load_plugins() -> None:
     """Import the modules ``TETHER_PLUGINS`` names (once each): they register their scenarios."""
     for module in filter(None, (m.strip() for m in os.environ.get(PLUGINS_ENV, "").split(","))):
         if module not in _loaded:
             _loaded.add(module)
-            importlib.import_module(module)
+            try:
+                importlib.import_module(module)
+            except ImportError as err:
+                raise PluginError(f"{PLUGINS_ENV}: cannot import {module}: {err}") from err
 
 
 def names() -> tuple[str, ...]:

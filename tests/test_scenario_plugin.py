@@ -143,3 +143,11 @@ def test_a_simulator_process_serves_the_corridor_over_v2(corridor, plugin_env):
         assert status == 0 and "protocol v2" in out, err
     finally:
         learner.close()
+
+
+def test_a_plugin_that_does_not_import_is_one_line_naming_it(monkeypatch):
+    monkeypatch.setenv(PLUGINS_ENV, "no_such_scenarios")
+    refused = tether("eval", "--episodes", "1", check=False)
+    assert refused.returncode == 2
+    assert refused.stderr == (f"tether: {PLUGINS_ENV}: cannot import no_such_scenarios: "
+                              "No module named 'no_such_scenarios'\n")

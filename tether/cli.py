@@ -40,7 +40,11 @@ class _Parser(argparse.ArgumentParser):
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = _parser()
+    try:
+        parser = _parser()  # its --scenario choices are the plug-ins' too
+    except scenarios.PluginError as err:
+        print(f"tether: {err}", file=sys.stderr)
+        return 2
     args = parser.parse_args(argv)
     where = " ".join(["tether", args.command, *([args.replay_command]
                                                  if args.command == "replay" else [])])
