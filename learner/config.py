@@ -54,12 +54,26 @@ class GateCurriculum:
     step_m: float = 0.5
     """Shrink per stage, m."""
     every_episodes: int = 50
-    """Episodes per stage."""
+    """Episodes per stage, when the opening narrows by the schedule."""
+    narrow_on_success: float = 0.0
+    """0 narrows by the schedule. Above 0, the opening narrows by ``step_m`` once this share of the
+    last ``success_window`` training episodes at the current opening succeeded (the authors'
+    later code narrows at 0.8 over 20), so a learner that has not mastered an opening is not
+    handed a narrower one; ``every_episodes`` is then unused."""
+    success_window: int = 20
+    """Training episodes at one opening that ``narrow_on_success`` is measured over."""
+
+    @property
+    def adaptive(self) -> bool:
+        return self.narrow_on_success > 0.0
+
+    def stage_opening_m(self, stage: int) -> float:
+        """Opening after ``stage`` narrowings, m."""
+        return max(self.end_m, self.start_m - self.step_m * stage)
 
     def opening_m(self, episode: int) -> float:
-        """Opening for training episode ``episode`` (0-based)."""
-        shrunk = self.start_m - self.step_m * (episode // self.every_episodes)
-        return max(self.end_m, shrunk)
+        """Opening for training episode ``episode`` (0-based) by the schedule."""
+        return self.stage_opening_m(episode // self.every_episodes)
 
 
 @dataclass(frozen=True)
@@ -371,6 +385,12 @@ def _check_episodes(plan: EpisodePlan) -> None:
     if curriculum.enabled and (curriculum.step_m <= 0 or curriculum.every_episodes < 1):
         raise ValueError("episodes.gate_curriculum needs step_m > 0 and every_episodes >= 1, got "
                          f"{curriculum.step_m} and {curriculum.every_episodes}")
+    if not 0.0 <= curriculum.narrow_on_success <= 1.0:
+        raise ValueError("episodes.gate_curriculum.narrow_on_success must be in [0, 1] (a success "
+                         f"rate; 0 narrows by the schedule), got {curriculum.narrow_on_success}")
+    if curriculum.success_window < 1:
+        raise ValueError("episodes.gate_curriculum.success_window must be >= 1 (episodes), got "
+                         f"{curriculum.success_window}")
     try:
         plan.params()
     except ValueError as err:  # it names the key: the scenario, a key of episodes or a parameter's

@@ -2,7 +2,8 @@
 
 The learner, not the simulator, decides the experiment (docs/task.md, The pipeline). Episodes are
 numbered in the order they are handed out; an episode's spec is a pure function of the plan, the run seed and
-its number, so an episode lost with its simulator is handed out again unchanged.
+its number (and, with an adaptive gate curriculum, of the opening it was first handed out at), so an
+episode lost with its simulator is handed out again unchanged.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from dataclasses import replace
 from typing import Any
 
 from learner.config import EpisodePlan
+from learner.curriculum import Curriculum
 from learner.seeds import episode_seed
 from protocol.scenarios import GateParams
 from protocol.world import EpisodeSpec
@@ -25,6 +27,7 @@ class Director:
         self.run_seed = run_seed
         self.params = plan.params()
         """The scenario's parameters: every episode's, but a gate's opening under the curriculum."""
+        self.curriculum = Curriculum(plan.gate_curriculum)
         self.finished = 0
         self._next = 0
         self._returned: list[int] = []  # aborted episodes, handed out again first (lowest first)
@@ -59,7 +62,7 @@ class Director:
         """The layout of episode ``index``, as run in environment ``env``."""
         plan, params = self.plan, self.params
         if plan.gate_curriculum.enabled and type(params) is GateParams:
-            params = replace(params, gate_opening_m=plan.gate_curriculum.opening_m(index))
+            params = replace(params, gate_opening_m=self.curriculum.opening_m(index))
         return EpisodeSpec(
             env=env,
             seed=episode_seed(plan.seed_stream, self.run_seed, index),
@@ -69,20 +72,24 @@ class Director:
             failure_max_fraction=plan.failure_max_fraction,
         )
 
-    def episode_finished(self, index: int) -> None:
+    def episode_finished(self, index: int, success: bool) -> None:
         self._running.discard(index)
         self.finished += 1
+        self.curriculum.finished(index, success)
 
     def state_dict(self) -> dict[str, Any]:
         """Where the plan stands; episodes still running count as returned (run again)."""
         return {"handed_out": self._next, "finished": self.finished,
-                "returned": sorted([*self._returned, *self._running])}
+                "returned": sorted([*self._returned, *self._running]),
+                "curriculum": self.curriculum.state_dict()}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self._next, self.finished = int(state["handed_out"]), int(state["finished"])
         self._returned = [int(index) for index in state["returned"]]
         heapq.heapify(self._returned)
         self._running = set()
+        if "curriculum" in state:  # resume points written before the adaptive curriculum have none
+            self.curriculum.load_state_dict(state["curriculum"])
 
     def episode_aborted(self, index: int) -> None:
         """The episode's simulator vanished: hand the same episode out again."""

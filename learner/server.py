@@ -372,7 +372,7 @@ class LearnerServer:
             wall_s=time.monotonic() - episode.started,
         )
         self.records.write(record, self.controller.episode_finished(record))
-        self.director.episode_finished(episode.index)
+        self.director.episode_finished(episode.index, record.success)
         self._set_episode(session, env, None)
         self.stats["episodes_finished"] += 1
         if self.on_episode_recorded is not None:

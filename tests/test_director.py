@@ -1,6 +1,10 @@
 """Episode seeds and the director's hand-out order."""
 
-from learner.config import EpisodePlan, GateCurriculum
+import re
+
+import pytest
+
+from learner.config import ConfigError, EpisodePlan, GateCurriculum, load_config
 from learner.director import Director
 from learner.seeds import STREAMS, episode_seed
 
@@ -35,5 +39,59 @@ def test_director_hands_out_each_episode_once_and_reissues_aborted_ones():
     index, spec = director.next_episode(4)
     assert index == 1 and spec.env == 4 and spec.seed == first[1][1].seed
     for i in range(3):
-        director.episode_finished(i)
+        director.episode_finished(i, success=True)
     assert director.complete
+
+
+ADAPTIVE = EpisodePlan(count=1000, scenario="gate", gate_curriculum=GateCurriculum(
+    enabled=True, start_m=6.0, end_m=5.0, step_m=0.5, narrow_on_success=0.75, success_window=4))
+
+
+def openings(director: Director, count: int) -> list[tuple[int, float]]:
+    handed = [director.next_episode(0) for _ in range(count)]
+    return [(index, spec.params.gate_opening_m) for index, spec in handed]
+
+
+def test_an_adaptive_gate_narrows_only_once_the_last_episodes_at_its_opening_succeeded():
+    director = Director(ADAPTIVE, run_seed=1)
+    first = openings(director, 6)
+    assert {opening for _, opening in first} == {6.0}
+    for index, success in zip(range(4), [False, True, True, False], strict=True):
+        director.episode_finished(index, success)  # 2 of 4: below 0.75 of a full window ...
+    assert director.curriculum.current_m == 6.0
+    director.episode_finished(4, True)  # ... the window slides: 3 of the last 4
+    assert director.curriculum.current_m == 5.5
+    later = openings(director, 4)
+    assert {opening for _, opening in later} == {5.5}
+    director.episode_finished(5, True)  # run at 6 m: it does not count towards 5.5 m
+    for index, _ in later:
+        director.episode_finished(index, True)
+    assert director.curriculum.current_m == 5.0
+    for index, _ in openings(director, 8):
+        director.episode_finished(index, True)
+    assert director.curriculum.current_m == 5.0  # never below end_m
+
+
+def test_an_adaptive_gate_keeps_an_episodes_opening_when_it_is_handed_out_again_and_on_resume():
+    director = Director(ADAPTIVE, run_seed=1)
+    (lost, opening), *others = openings(director, 5)
+    for index, _ in others:
+        director.episode_finished(index, True)
+    assert director.curriculum.current_m == 5.5
+    director.episode_aborted(lost)
+    again = Director(ADAPTIVE, run_seed=1)
+    again.load_state_dict(director.state_dict())
+    for each in (director, again):
+        index, spec = each.next_episode(3)
+        assert (index, spec.params.gate_opening_m) == (lost, opening) == (0, 6.0)
+        assert openings(each, 1)[0][1] == 5.5
+    assert director.state_dict() == again.state_dict()
+
+
+@pytest.mark.parametrize("key, value, allowed", [("narrow_on_success", 1.5, "in [0, 1]"),
+                                                  ("success_window", 0, ">= 1")])
+def test_a_bad_adaptive_curriculum_names_its_key(tmp_path, key, value, allowed):
+    path = tmp_path / "run.yaml"
+    path.write_text(f"episodes: {{scenario: gate, gate_curriculum: {{enabled: true, {key}: {value}}}}}\n")
+    with pytest.raises(ConfigError, match=rf"episodes.gate_curriculum.{key} must be {re.escape(allowed)}"):
+        load_config(path)

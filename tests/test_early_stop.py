@@ -69,7 +69,7 @@ def _early_stop(tmp_path, successes: list[bool], rate: float, **rule):
     config = load_config("configs/dqn.yaml", {"training.stop_when": rule})
     director = Director(config.episodes, config.seed)
     for _ in successes:
-        director.episode_finished(director.next_episode(0)[0])
+        director.episode_finished(director.next_episode(0)[0], success=True)
     calls = []
     events = EventWriter(run_dir)
     stop = EarlyStop(config, run_dir, director, events,

@@ -63,7 +63,7 @@ def test_the_journal_keeps_what_a_resume_needs_and_rebuilds_the_memory_exactly(t
 def test_the_director_resumes_its_plan_and_reruns_what_was_in_flight():
     director = Director(EpisodePlan(count=5), run_seed=7)
     handed = [director.next_episode(env)[0] for env in range(3)]
-    director.episode_finished(handed[1])
+    director.episode_finished(handed[1], success=True)
     again = Director(EpisodePlan(count=5), run_seed=7)
     again.load_state_dict(director.state_dict())
     assert again.finished == 1

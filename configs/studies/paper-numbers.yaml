@@ -124,8 +124,11 @@ setting:
     paper: start with the gate opening equal to the width of the environment … progressively shorten
     quote: true
     keys: [episodes.gate_curriculum.start_m, episodes.gate_curriculum.step_m,
-           episodes.gate_curriculum.every_episodes, episodes.gate_curriculum.end_m]
+           episodes.gate_curriculum.every_episodes, episodes.gate_curriculum.end_m,
+           episodes.gate_curriculum.narrow_on_success, episodes.gate_curriculum.success_window]
     note: the paper shortens it to four cylinder diameters and gives no schedule; this one is ours
+      (narrow_on_success 0 narrows every every_episodes; above 0, once that share of the last
+      success_window episodes succeeded)
   - topic: simulator
     keys: [provenance.versions.box2d]
     note: tether's own Box2D simulator (sim_server)
