@@ -25,6 +25,7 @@ from learner.director import Director
 from learner.metrics import Sinks
 from learner.records import EpisodeRecord, EventWriter
 from learner.step_checks import EnvTrack, ImplausibleStep, check_step, check_turn
+from protocol.binary import BUILT_INS, carries
 from protocol.codec import TRANSPORT_LIMIT_BYTES, ProtocolError, decode, encode
 from protocol.log import MessageLogWriter
 from protocol.messages import (
@@ -268,7 +269,7 @@ class LearnerServer:
         now = time.monotonic()
         session = self.sessions.get(identity)
         if isinstance(message, Hello):
-            version = agreed_version(message)
+            version = agreed_version(message, self.director.plan.scenario)
             if session is not None:
                 self._abort_session(identity, "said Hello again")
             self._take_over_name(message, now)
@@ -434,15 +435,22 @@ class LearnerServer:
             self._abort_session(identity, f"silent for {self.idle_timeout_s:.0f} s, dropped")
 
 
-def agreed_version(hello: Hello) -> int:
-    """The highest protocol version both sides speak (a version-1 simulator announces none:
-    it is served version 1); ``version`` when they share none. Public for `tether
-    conformance`, which negotiates as the learner does."""
+def agreed_version(hello: Hello, scenario: str = "open") -> int:
+    """The highest protocol version both sides speak that can start the run's ``scenario`` (a
+    version-1 simulator announces none: it is served version 1). ``version`` when they share
+    none, or when only version 2 is shared and the scenario is a plug-in, which version 2 cannot
+    name: the simulator is refused at the handshake rather than handed an Act it cannot read.
+    Public for `tether conformance`, which negotiates as the learner does."""
     common = set(hello.versions) & set(PROTOCOL_VERSIONS)
     if not common:
         raise ProtocolError("version", f"hello.versions: {list(hello.versions)} has none of the "
                             f"versions this learner speaks ({SPOKEN_VERSIONS})")
-    return max(common)
+    fit = [v for v in common if carries(v, scenario)]
+    if not fit:
+        raise ProtocolError("version", f"hello.versions: {list(hello.versions)}: this run's scenario "
+                            f"{scenario!r} is a plug-in, which needs protocol version 3 (or 1); "
+                            f"version 2 carries only {', '.join(BUILT_INS)}")
+    return max(fit)
 
 
 def _bind_first(socket: zmq.Socket, endpoints: tuple[str, ...]) -> str:

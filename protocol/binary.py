@@ -1,4 +1,4 @@
-"""Protocol version 2: a Step or an Act as one fixed header and its arrays as raw blobs.
+"""Protocol versions 2 and 3: a Step or an Act as one fixed header and its arrays as raw blobs.
 
 Version 1 sends each array as a msgpack map of dtype, shape and bytes: a Step is 16 of them,
 and most of what it costs is msgpack and numpy doing that 16 times. Here a Step is a 28-byte
@@ -7,10 +7,13 @@ its arrays one after another: float32s, int32s, status bytes, bools. Every shape
 the header, so the frame's length is checked once; every value of a section is checked by one
 scan (floats finite, counts non-negative, statuses known, bools 0 or 1); the arrays are views
 of one numpy array per section. An Act is a 20-byte header, its actions and one record per
-reset: 27 fixed bytes, then the scenario's name and its parameters as a small msgpack map, so a
-plug-in scenario travels as a built-in does. What version 1 checks is checked here, with the
-same codes; what has no counterpart (keys, dtype strings, msgpack types) cannot go wrong. Byte for byte in
-docs/protocol.md, "Version 2".
+reset. The two versions differ in that record only: version 2's is a fixed 40 bytes that number
+the built-in scenarios and hold their parameters, as it always has; version 3's is 27 fixed
+bytes, then the scenario's name and its parameters as a small msgpack map, so a plug-in
+scenario travels as a built-in does. The header's version picks the record (``RECORDS``); all
+else is one code path. What version 1 checks is checked here, with the same codes; what has no
+counterpart (keys, dtype strings, msgpack types) cannot go wrong. Byte for byte in
+docs/protocol.md, "Version 2" and "Version 3".
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ import dataclasses
 import functools
 import operator
 import struct
+from collections.abc import Callable
 from itertools import compress
 from typing import Any, NamedTuple
 
@@ -28,18 +32,24 @@ import numpy as np
 from protocol.arrays import DTYPES, ArrayError, all_finite_f4, bools_ok, describe, pack_array
 from protocol.errors import MAX_ENVS, MAX_SEQ, ProtocolError, check_int
 from protocol.messages import OBS_SIZE, SPOKEN_VERSIONS, Act, EnvStatus, Step, filler
-from protocol.scenarios import ScenarioParams
+from protocol.scenarios import ScenarioParams, flat_values, from_flat
 from protocol.world import MAX_ROBOTS_PER_ENV, EpisodeSpec
 
-VERSION = 2
+VERSIONS = (2, 3)
+"""The versions written here; they differ only in an Act's reset records."""
 STEP_KIND, ACT_KIND = 0x53, 0x41  # "S", "A"
 STEP_HEADER = struct.Struct("<HHIQIII")
 """version, kind, envs E, seq, robot rows R, obstacles K, walls W."""
 ACT_HEADER = struct.Struct("<HHIQI")
 """version, kind, action rows, seq, resets."""
-RESET = struct.Struct("<QdIIBH")
-"""seed, failure_max_fraction, env, robots, then the bytes of the scenario's name (UTF-8) and of
-its parameters (a msgpack map) that follow."""
+BUILT_INS = ("open", "cylinders", "gate")
+"""The scenarios version 2 can start, a name's place its number in the record."""
+FIXED_RESET = struct.Struct("<QddIIII")
+"""Version 2: seed, gate_opening_m, failure_max_fraction, env, robots, obstacles, scenario (its
+place in BUILT_INS)."""
+NAMED_RESET = struct.Struct("<QdIIBH")
+"""Version 3: seed, failure_max_fraction, env, robots, then the bytes of the scenario's name
+(UTF-8) and of its parameters (a msgpack map) that follow."""
 MAX_NAME_BYTES = 64
 MAX_PARAMS_BYTES = 1024
 """A reset's parameters, packed: a few numbers take tens of bytes."""
@@ -116,13 +126,13 @@ def decode(data: bytes) -> Step | Act:
     if len(data) < 4:
         raise ProtocolError("malformed", f"message: {len(data)} bytes, shorter than a header")
     version, kind = struct.unpack_from("<HH", data)
-    if version != VERSION:
+    if version not in VERSIONS:
         raise ProtocolError("version", f"version: protocol {version}, this side speaks {SPOKEN_VERSIONS} "
                             "(version 1 frames are msgpack maps)")
     if kind == STEP_KIND:
         return _decode_step(data)
     if kind == ACT_KIND:
-        return _decode_act(data)
+        return _decode_act(data, RECORDS[version])
     raise ProtocolError("malformed", f"kind: {kind:#06x} is not a binary message (S or A)")
 
 
@@ -152,7 +162,22 @@ def _decode_step(data: bytes) -> Step:
     return _STEP(fields)
 
 
-def _decode_act(data: bytes) -> Act:
+class Records(NamedTuple):
+    """How one version writes an Act's resets."""
+
+    size: int
+    """A record's fixed bytes."""
+    fixed: bool
+    """Every record is ``size`` bytes, so the header's sizes make the frame's length."""
+    split: Callable[[bytes, int, int], list[Any]]
+    """The ``n`` records from ``data[at:]``, which they fill exactly (``malformed`` otherwise)."""
+    spec: Callable[[Any, int], EpisodeSpec]
+    """The episode record ``i`` starts (a ValueError or ``ProtocolError`` when it is refused)."""
+    record: Callable[[EpisodeSpec, int], bytes]
+    """The record of reset ``i``, once its fields' types are checked."""
+
+
+def _decode_act(data: bytes, records: Records) -> Act:
     if len(data) < ACT_HEADER.size:
         raise ProtocolError("malformed", f"act: {len(data)} bytes, shorter than its header")
     _, _, rows, seq, n_resets = ACT_HEADER.unpack_from(data)
@@ -160,29 +185,64 @@ def _decode_act(data: bytes) -> Act:
     if n_resets > MAX_ENVS:
         raise ProtocolError("too_large", f"act.resets: {n_resets} items, limit {MAX_ENVS}", seq)
     actions_end = ACT_HEADER.size + 8 * rows
-    if len(data) < actions_end + RESET.size * n_resets:
+    least = actions_end + records.size * n_resets
+    if len(data) != least if records.fixed else len(data) < least:
         raise ProtocolError("malformed", f"act: {len(data)} bytes, its header's {rows} rows and "
-                            f"{n_resets} resets make at least {actions_end + RESET.size * n_resets}")
-    records = _records(data, actions_end, n_resets)
+                            f"{n_resets} resets make {'' if records.fixed else 'at least '}{least}")
+    split = records.split(data, actions_end, n_resets)
     actions = np.ndarray((rows, 2), _F4, data, ACT_HEADER.size)
     try:
         _check_floats(data, ACT_HEADER.size, actions_end)
-        resets = _read_resets(records) if records else ()
+        resets = _read_resets(records, split) if split else ()
     except ProtocolError as err:
         raise ProtocolError(err.code, err.detail, seq) from None
     return _ACT({"seq": seq, "actions": actions, "resets": resets})
 
 
-def _records(data: bytes, at: int, n: int) -> list[tuple[tuple[int, ...], bytes, bytes]]:
-    """Each of the ``n`` resets from ``data[at:]``, which they must fill exactly: its fixed
-    fields, its name's bytes and its parameters' bytes."""
+def _read_resets(records: Records, split: list[Any]) -> tuple[EpisodeSpec, ...]:
+    specs = []
+    for i, record in enumerate(split):
+        try:
+            specs.append(records.spec(record, i))
+        except ValueError as err:
+            raise ProtocolError("bad_field", f"act.resets[{i}]: {err}") from None
+    return check_resets(tuple(specs))
+
+
+def _split_fixed(data: bytes, at: int, n: int) -> list[tuple[Any, ...]]:
+    return list(FIXED_RESET.iter_unpack(data[at:at + FIXED_RESET.size * n]))
+
+
+def _fixed_spec(record: tuple[Any, ...], i: int) -> EpisodeSpec:
+    seed, opening, fraction, env, robots, obstacles, number = record
+    if number >= len(BUILT_INS):
+        choices = ", ".join(f"{k} ({name})" for k, name in enumerate(BUILT_INS))
+        raise ProtocolError("bad_field", f"act.resets[{i}].scenario: {number} is not one of {choices}")
+    scenario = BUILT_INS[number]  # the other scenario's parameter is checked, not used (as in v1)
+    params = from_flat(scenario, {"obstacles": obstacles, "gate_opening_m": opening}, {})
+    return EpisodeSpec(env=env, seed=seed, robots=robots, scenario=scenario, params=params,
+                       failure_max_fraction=fraction)
+
+
+def _fixed_record(spec: EpisodeSpec, i: int) -> bytes:
+    if spec.scenario not in BUILT_INS:
+        raise ProtocolError("bad_field", f"act.resets[{i}].scenario: {spec.scenario!r} is a plug-in "
+                            f"scenario, which needs protocol version 3 (version 2 numbers only "
+                            f"{', '.join(BUILT_INS)})")
+    flat = flat_values(spec.params)
+    return FIXED_RESET.pack(spec.seed, flat["gate_opening_m"], spec.failure_max_fraction, spec.env,
+                            spec.robots, flat["obstacles"], BUILT_INS.index(spec.scenario))
+
+
+def _split_named(data: bytes, at: int, n: int) -> list[tuple[tuple[int, ...], bytes, bytes]]:
+    """Each record's fixed fields, its name's bytes and its parameters' bytes."""
     records = []
     for i in range(n):
-        if len(data) < at + RESET.size:
+        if len(data) < at + NAMED_RESET.size:
             raise ProtocolError("malformed", f"act.resets[{i}]: {len(data) - at} bytes left, "
-                                f"shorter than a reset's {RESET.size}")
-        *fixed, name_bytes, params_bytes = RESET.unpack_from(data, at)
-        at += RESET.size
+                                f"shorter than a reset's {NAMED_RESET.size}")
+        *fixed, name_bytes, params_bytes = NAMED_RESET.unpack_from(data, at)
+        at += NAMED_RESET.size
         end = at + name_bytes + params_bytes
         if len(data) < end:
             raise ProtocolError("malformed", f"act.resets[{i}]: its name and parameters need "
@@ -195,34 +255,44 @@ def _records(data: bytes, at: int, n: int) -> list[tuple[tuple[int, ...], bytes,
     return records
 
 
-def _read_resets(records: list[tuple[tuple[int, ...], bytes, bytes]]) -> tuple[EpisodeSpec, ...]:
-    specs = []
-    for i, ((seed, fraction, env, robots), name, packed) in enumerate(records):
-        if len(name) > MAX_NAME_BYTES or len(packed) > MAX_PARAMS_BYTES:
-            raise ProtocolError("too_large", f"act.resets[{i}]: a {len(name)}-byte name and "
-                                f"{len(packed)} bytes of parameters, limits {MAX_NAME_BYTES} and "
-                                f"{MAX_PARAMS_BYTES}")
-        scenario, params = _name_and_params(name, packed, i)
-        try:
-            specs.append(EpisodeSpec(env=env, seed=seed, robots=robots, scenario=scenario,
-                                     params=params, failure_max_fraction=fraction))
-        except ValueError as err:
-            raise ProtocolError("bad_field", f"act.resets[{i}]: {err}") from None
-    return check_resets(tuple(specs))
-
-
-def _name_and_params(name: bytes, packed: bytes, i: int) -> tuple[str, dict[str, Any]]:
-    """A reset's scenario name and parameter map, from their bytes."""
+def _named_spec(record: tuple[tuple[int, ...], bytes, bytes], i: int) -> EpisodeSpec:
+    (seed, fraction, env, robots), name, packed = record
+    _check_sizes(name, packed, i)
     try:  # msgpack's errors, and a bad UTF-8 name, are ValueErrors; an unhashable key a TypeError
         params = msgpack.unpackb(packed, use_list=False, max_ext_len=0)
-        text = name.decode("utf-8")
+        scenario = name.decode("utf-8")
     except (ValueError, TypeError) as err:
         raise ProtocolError("malformed", f"act.resets[{i}]: its name or parameters do not decode "
                             f"({type(err).__name__})") from None
     if type(params) is not dict or not all(type(k) is str for k in params):
         raise ProtocolError("bad_field", f"act.resets[{i}].params: expected a map with string "
                             f"keys, got {describe(params)}")
-    return text, params
+    return EpisodeSpec(env=env, seed=seed, robots=robots, scenario=scenario, params=params,
+                       failure_max_fraction=fraction)
+
+
+def _named_record(spec: EpisodeSpec, i: int) -> bytes:
+    name, params = spec.scenario.encode(), msgpack.packb(dataclasses.asdict(spec.params))
+    _check_sizes(name, params, i)
+    return NAMED_RESET.pack(spec.seed, spec.failure_max_fraction, spec.env, spec.robots, len(name),
+                            len(params)) + name + params
+
+
+def _check_sizes(name: bytes, params: bytes, i: int) -> None:
+    if len(name) > MAX_NAME_BYTES or len(params) > MAX_PARAMS_BYTES:
+        raise ProtocolError("too_large", f"act.resets[{i}]: a {len(name)}-byte name and {len(params)} "
+                            f"bytes of parameters, limits {MAX_NAME_BYTES} and {MAX_PARAMS_BYTES}")
+
+
+RECORDS = {2: Records(FIXED_RESET.size, True, _split_fixed, _fixed_spec, _fixed_record),
+           3: Records(NAMED_RESET.size, False, _split_named, _named_spec, _named_record)}
+"""Each version's reset records, by the version its header names."""
+
+
+def carries(version: int, scenario: str) -> bool:
+    """Whether an Act of protocol ``version`` can start an episode of ``scenario``: version 1's
+    maps and version 3's records name any scenario, version 2's number the built-ins."""
+    return version != 2 or scenario in BUILT_INS
 
 
 # --- the checks both directions make ---------------------------------------------------------
@@ -309,8 +379,9 @@ def _check_flags(data: bytes, flags_at: int, where: Layout) -> None:
 # --- encoding --------------------------------------------------------------------------------
 
 
-def encode_step(msg: Step) -> bytes:
-    """The version-2 frame of ``msg``; ``ProtocolError`` where ``decode`` would refuse it."""
+def encode_step(msg: Step, version: int) -> bytes:
+    """The frame of ``msg`` in ``version`` (2 or 3: the same bytes but the header's version);
+    ``ProtocolError`` where ``decode`` would refuse it."""
     check_int(msg.seq, "step.seq", 0, MAX_SEQ)
     arrays = _ARRAYS(msg)
     status = msg.status
@@ -323,16 +394,16 @@ def encode_step(msg: Step) -> bytes:
             sizes = (envs, *check_envs(status.tobytes(), ints, envs))
             where = layout(sizes)
             if shapes == where.shapes:
-                header = STEP_HEADER.pack(VERSION, STEP_KIND, envs, msg.seq, *sizes[1:])
+                header = STEP_HEADER.pack(version, STEP_KIND, envs, msg.seq, *sizes[1:])
                 try:  # a C-contiguous array is its own bytes: joined without a copy of its own
                     frame = b"".join([header, *arrays])
                 except TypeError:  # another memory layout
                     frame = b"".join([header, *map(_TOBYTES, arrays)])
                 return _checked(frame, where)
-    return _encode_step_slowly(msg, arrays)
+    return _encode_step_slowly(msg, arrays, version)
 
 
-def _encode_step_slowly(msg: Step, arrays: tuple[Any, ...]) -> bytes:
+def _encode_step_slowly(msg: Step, arrays: tuple[Any, ...], version: int) -> bytes:
     """A Step whose arrays are not all of their dtype and shape: other byte orders and layouts
     are converted, the rest refused in version 1's words."""
     status = msg.status
@@ -346,7 +417,7 @@ def _encode_step_slowly(msg: Step, arrays: tuple[Any, ...]) -> bytes:
     for i, (a, (dtype, name, width, rows)) in enumerate(zip(arrays, FIELDS, strict=True)):
         if rows != ENVS:
             blobs[i] = _blob(a, dtype, name, width, sizes[rows])
-    header = STEP_HEADER.pack(VERSION, STEP_KIND, envs, msg.seq, *sizes[1:])
+    header = STEP_HEADER.pack(version, STEP_KIND, envs, msg.seq, *sizes[1:])
     return _checked(b"".join([header, *blobs]), layout(sizes))
 
 
@@ -376,8 +447,9 @@ def _blob(a: Any, dtype: np.dtype, name: str, width: int, rows: int | None) -> b
         raise ProtocolError("bad_field", str(err)) from None
 
 
-def encode_act(msg: Act) -> bytes:
-    """The version-2 frame of ``msg``; ``ProtocolError`` where ``decode`` would refuse it."""
+def encode_act(msg: Act, version: int) -> bytes:
+    """The frame of ``msg`` in ``version``, its resets in that version's records; ``ProtocolError``
+    where ``decode`` would refuse it."""
     check_int(msg.seq, "act.seq", 0, MAX_SEQ)
     actions = msg.actions
     if type(actions) is np.ndarray and actions.dtype is _F4 and actions.ndim == 2 and actions.shape[1] == 2:
@@ -390,17 +462,18 @@ def encode_act(msg: Act) -> bytes:
     rows = len(data) // 8
     if type(msg.resets) is not tuple:
         raise ProtocolError("bad_field", f"act.resets: expected a tuple, got {describe(msg.resets)}")
-    records = [_record(spec, i) for i, spec in enumerate(msg.resets)]
+    form = RECORDS[version]
+    records = [_record(spec, i, form) for i, spec in enumerate(msg.resets)]
     if len(records) > MAX_ENVS:
         raise ProtocolError("too_large", f"act.resets: {len(records)} items, limit {MAX_ENVS}")
-    frame = b"".join([ACT_HEADER.pack(VERSION, ACT_KIND, rows, msg.seq, len(records)), data, *records])
+    frame = b"".join([ACT_HEADER.pack(version, ACT_KIND, rows, msg.seq, len(records)), data, *records])
     _check_floats(frame, ACT_HEADER.size, ACT_HEADER.size + len(data))
     if records:
-        _read_resets(_records(frame, ACT_HEADER.size + len(data), len(records)))
+        _read_resets(form, form.split(frame, ACT_HEADER.size + len(data), len(records)))
     return frame
 
 
-def _record(spec: Any, i: int) -> bytes:
+def _record(spec: Any, i: int, form: Records) -> bytes:
     """One reset's record; its values' types are checked here, their ranges by decoding it."""
     if type(spec) is not EpisodeSpec:
         raise ProtocolError("bad_field", f"act.resets[{i}]: expected an EpisodeSpec, got "
@@ -415,13 +488,8 @@ def _record(spec: Any, i: int) -> bytes:
     if type(spec.scenario) is not str or not isinstance(spec.params, ScenarioParams):
         raise ProtocolError("bad_field", f"act.resets[{i}]: scenario {describe(spec.scenario)} with "
                             f"parameters {describe(spec.params)}")
-    name, params = spec.scenario.encode(), msgpack.packb(dataclasses.asdict(spec.params))
-    if len(name) > MAX_NAME_BYTES or len(params) > MAX_PARAMS_BYTES:
-        raise ProtocolError("too_large", f"act.resets[{i}]: a {len(name)}-byte name and {len(params)} "
-                            f"bytes of parameters, limits {MAX_NAME_BYTES} and {MAX_PARAMS_BYTES}")
     try:
-        return RESET.pack(spec.seed, spec.failure_max_fraction, spec.env, spec.robots, len(name),
-                          len(params)) + name + params
+        return form.record(spec, i)
     except struct.error:  # a value beyond its field's width: out of range
         raise ProtocolError("bad_field", f"act.resets[{i}]: a value is outside its range "
                             f"({spec})") from None
@@ -438,4 +506,4 @@ _TOBYTES = np.ndarray.tobytes
 _STEP = filler(Step)
 _ACT = filler(Act)
 ENCODERS = {Step: encode_step, Act: encode_act}
-"""The messages version 2 writes its own way; the others travel as in version 1."""
+"""The messages versions 2 and 3 write their own way; the others travel as in version 1."""

@@ -7,10 +7,10 @@ key, type, dtype, shape and value, and refuses with exactly one exception type,
 ``ProtocolError``, whose ``to_message()`` is the ``Error`` to answer with. ``encode`` runs the
 same checks, so what one side sends the other side accepts. See docs/protocol.md.
 
-That is version 1. ``encode(msg, version=2)`` sends a Step or an Act in version 2's lean
-layout (``protocol.binary``) and every other message as in version 1; ``decode`` reads both,
-telling them apart by the first byte (a version-1 frame is a msgpack map, which never starts
-below 0x80; a version-2 frame starts with its version number).
+That is version 1. ``encode(msg, version=2)`` (or 3) sends a Step or an Act in that version's
+lean layout (``protocol.binary``) and every other message as in version 1; ``decode`` reads
+all three, telling them apart by the first byte (a version-1 frame is a msgpack map, which never
+starts below 0x80; a version-2 or -3 frame starts with its version number).
 """
 
 from __future__ import annotations
@@ -104,7 +104,7 @@ def encode(msg: Message, version: int = 1) -> bytes:
             raise ValueError(f"protocol version {version!r} is not one of {PROTOCOL_VERSIONS}")
         lean = binary.ENCODERS.get(type(msg))
         if lean is not None:
-            return lean(msg)
+            return lean(msg, version)
     encoder = _ENCODERS.get(type(msg))
     if encoder is None:
         raise TypeError(f"not a protocol message: {type(msg).__name__}")

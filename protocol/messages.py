@@ -26,14 +26,16 @@ import numpy as np
 
 from protocol.world import EpisodeSpec, WorldSettings
 
-PROTOCOL_VERSIONS = (1, 2)
-"""The wire versions this code speaks. A session speaks the highest that both peers speak,
-agreed in the handshake (Hello.versions, Welcome.version); version 2 changes only how Steps and
-Acts travel (protocol.binary), so version 1 is every peer's common ground."""
+PROTOCOL_VERSIONS = (1, 2, 3)
+"""The wire versions this code speaks. A session speaks the highest that both peers speak and
+that carries the run's scenario, agreed in the handshake (Hello.versions, Welcome.version).
+Versions 2 and 3 change only how Steps and Acts travel (protocol.binary), so version 1 is every
+peer's common ground; version 3 differs from 2 only in an Act's reset record, which names any
+scenario where version 2's numbers the built-ins."""
 PROTOCOL_VERSION = PROTOCOL_VERSIONS[-1]
 """The newest version this code speaks."""
 SPOKEN_VERSIONS = ", ".join(map(str, PROTOCOL_VERSIONS))
-"""PROTOCOL_VERSIONS as an error message words them: "1, 2"."""
+"""PROTOCOL_VERSIONS as an error message words them: "1, 2, 3"."""
 OBS_SIZE = 31
 """Values per robot observation (docs/task.md, Observation): goal, wheels, cylinder, 24 proximity readings."""
 

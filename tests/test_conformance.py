@@ -68,13 +68,15 @@ def _verdicts(report: dict) -> dict[str, str]:
     return {check["check"]: check["verdict"] for check in report["checks"]}
 
 
-@pytest.mark.parametrize("options", [[], ["--protocol", "1", "--envs", "3"]], ids=["v2-1env", "v1-3envs"])
-def test_tethers_own_simulator_passes_every_check(processes, tmp_path, options):
+@pytest.mark.parametrize(("options", "version"), [
+    ([], 3), (["--protocol", "2"], 2), (["--protocol", "1", "--envs", "3"], 1)],
+    ids=["v3-1env", "v2-1env", "v1-3envs"])
+def test_tethers_own_simulator_passes_every_check(processes, tmp_path, options, version):
     kit, endpoint = _kit(processes, tmp_path)
     sim = processes("-m", "tether", "sim", "--endpoint", endpoint, "--rejoin", "0", *options)
     status, lines, report = _finish(kit, tmp_path)
     sim_out, sim_err = sim.communicate(timeout=WAIT_S)
-    assert sim.returncode == 0 and f"protocol v{1 if options else 2}" in sim_out, sim_err
+    assert sim.returncode == 0 and f"protocol v{version}" in sim_out, sim_err
     assert status == 0, "\n".join(lines)
     assert [check["check"] for check in report["checks"]] == CHECK_NAMES
     assert set(_verdicts(report).values()) == {"PASS"} and report["passed"]
@@ -84,7 +86,7 @@ def test_tethers_own_simulator_passes_every_check(processes, tmp_path, options):
     assert lines[-1].startswith("PASS: 20 of 20 checks passed")
     # the script ran to its end, and its failures happened (the seeds were chosen for that)
     assert report["episodes_run"] == len(SCRIPT) and report["failed_robots"] >= 2
-    assert report["simulator"]["version"] == (1 if options else 2)
+    assert report["simulator"]["version"] == version
 
 
 LIES = {
@@ -134,7 +136,7 @@ def test_no_simulator_within_the_timeout_is_a_clear_failure(processes, tmp_path)
     ("silent", "session", "no message from the simulator for 2 s (--timeout) after the Welcome"),
     ("hang_up", "session", "the simulator closed the connection after the Welcome"),
     ("future", "hello", "version: hello.versions: [7, 9] has none of the versions this learner "
-                        "speaks (1, 2)"),
+                        "speaks (1, 2, 3)"),
 ])
 def test_a_simulator_that_stops_fails_the_check_it_stopped_at(processes, tmp_path, how, check, why):
     kit, endpoint = _kit(processes, tmp_path, timeout_s=2.0)

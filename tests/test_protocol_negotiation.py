@@ -1,8 +1,8 @@
-"""The protocol version is agreed in the handshake: a simulator that speaks version 2 is served
-version 2, a version-1 simulator (one from before version 2, or an outside implementation) is
-still served version 1, both in one training run over real processes and sockets; and the
-logs of both versions, including one written before version 2 existed, pass `tether replay
-verify`."""
+"""The protocol version is agreed in the handshake: a simulator that speaks version 3 is served
+version 3, a version-2 simulator (one from before version 3) is still served version 2 and a
+version-1 simulator (one from before version 2, or an outside implementation) version 1, all in
+one training run over real processes and sockets; and the logs of every version, including one
+written before version 2 existed, pass `tether replay verify`."""
 
 from __future__ import annotations
 
@@ -20,8 +20,8 @@ from protocol.world import WorldSettings
 from tests.conftest import ROOT, tether
 from tests.fake_learner import FakeLearner
 
-TRAINING = ["policy=ddqn", "world.max_ticks=30", "episodes.robots=2", "episodes.count=4",
-            "sims.processes=2", "training.tensorboard=false", "training.device=cpu",
+TRAINING = ["policy=ddqn", "world.max_ticks=30", "episodes.robots=2", "episodes.count=6",
+            "sims.processes=3", "training.tensorboard=false", "training.device=cpu",
             "progress_bar=false"]
 V1_LOG = ROOT / "tests" / "data" / "messages-v1.tlog"
 """A learner's log of a 2-episode run written by tether before protocol version 2."""
@@ -47,32 +47,35 @@ def _refused_hello(endpoint: str) -> Error:
         dealer.close(linger=0)
 
 
-def test_a_version_2_and_a_version_1_simulator_train_in_one_run(learner_process, tmp_path):
+def test_a_version_3_a_version_2_and_a_version_1_simulator_train_in_one_run(learner_process, tmp_path):
     learner, endpoint, run_dir = learner_process(*TRAINING)
     refusal = _refused_hello(endpoint)
     assert isinstance(refusal, Error) and refusal.code == "version", refusal
     sim_log = tmp_path / "sim-new.tlog"
     sims = {"sim-new": _sim(endpoint, "sim-new", "--message-log", str(sim_log)),
+            "sim-v2": _sim(endpoint, "sim-v2", "--protocol", "2"),
             "sim-old": _sim(endpoint, "sim-old", "--protocol", "1")}
     outputs = {}
     for name, sim in sims.items():
         outputs[name], _ = sim.communicate(timeout=180)
         assert sim.returncode == 0, f"{name}:\n{outputs[name]}"
-    assert "protocol v2" in outputs["sim-new"] and "protocol v1" in outputs["sim-old"]
+    assert "protocol v3" in outputs["sim-new"] and "protocol v1" in outputs["sim-old"]
+    assert "protocol v2" in outputs["sim-v2"]
     assert learner.wait(timeout=60) == 0
 
     records = read_records(run_dir)
-    assert len(records) == 4 and {r["sim"] for r in records} == {"sim-new", "sim-old"}
+    assert len(records) == 6 and {r["sim"] for r in records} == set(sims)
     stats = json.loads((run_dir / "stats.json").read_text())
     assert stats["errors.version"] == 1 and sum(k.startswith("errors.") for k in stats) == 1
 
-    # The new simulator offered both versions and was told 2; its Steps and Acts are version 2.
+    # The new simulator offered every version and was told 3; its Steps and Acts are version 3.
     with MessageLogReader(sim_log) as log:
         talk = [(record.direction, record.data) for record in log]
     hello, welcome = decode(talk[0][1]), decode(talk[1][1])
-    assert hello.versions == (1, 2) and welcome.version == 2
-    assert {frame_version(data) for _, data in talk[2:-1]} == {2}
-    # In the learner's log the old simulator's frames are all version 1, byte for byte as before.
+    assert hello.versions == (1, 2, 3) and welcome.version == 3
+    assert {frame_version(data) for _, data in talk[2:-1]} == {3}
+    # In the learner's log the older simulators' frames are all of their version, the Acts'
+    # resets in version 2's 40-byte records, byte for byte as before version 3.
     versions: dict[str, set[int]] = {}
     names: dict[bytes, str] = {}
     with MessageLogReader(run_dir / "messages.tlog") as log:
@@ -82,10 +85,12 @@ def test_a_version_2_and_a_version_1_simulator_train_in_one_run(learner_process,
                 names[record.peer] = message.sim_name
             elif isinstance(message, Step | Act):
                 versions.setdefault(names[record.peer], set()).add(frame_version(record.data))
-    assert versions == {"sim-new": {2}, "sim-old": {1}}
+                if isinstance(message, Act) and frame_version(record.data) == 2:
+                    assert len(record.data) == 20 + 8 * len(message.actions) + 40 * len(message.resets)
+    assert versions == {"sim-new": {3}, "sim-v2": {2}, "sim-old": {1}}
 
     report = json.loads(tether("replay", "verify", str(run_dir / "messages.tlog")).stdout)
-    assert report["ok"] and report["simulators"] == 3, report  # the refused peer: no Steps
+    assert report["ok"] and report["simulators"] == 4, report  # the refused peer: no Steps
     assert report["steps_compared"] >= sum(r["ticks"] + 1 for r in records)  # and idle Steps
     assert json.loads(tether("replay", "verify", str(sim_log)).stdout)["ok"]
 

@@ -1,7 +1,8 @@
 """A scenario is one file: tests/corridor_scenario.py, which nothing outside tests/ names, is
-played through `tether eval`, ``tether.envs.parallel_env``, a study file and the version-2 wire
-(docs/scenarios.md). Processes load it as a user's would: ``TETHER_PLUGINS`` names the module and
-``PYTHONPATH`` finds it; this process imports it for the length of one test."""
+played through `tether eval`, ``tether.envs.parallel_env``, a study file and the version-3 wire,
+which version 2 cannot carry (docs/scenarios.md). Processes load it as a user's would:
+``TETHER_PLUGINS`` names the module and ``PYTHONPATH`` finds it; this process imports it for the
+length of one test."""
 
 from __future__ import annotations
 
@@ -13,10 +14,12 @@ import sys
 import numpy as np
 import pytest
 import yaml
+import zmq
 from pettingzoo.test import parallel_api_test
 
+from learner.server import agreed_version
 from protocol.codec import ProtocolError, decode, encode
-from protocol.messages import Act, Goodbye, Hello, Step, Welcome
+from protocol.messages import Act, Error, Goodbye, Hello, Step, Welcome
 from protocol.scenarios import PLUGINS_ENV
 from protocol.world import EpisodeSpec, WorldSettings
 from sim_server.scenarios.base import unregister
@@ -108,12 +111,12 @@ def test_a_study_trains_and_tests_on_the_corridor(plugin_env, tmp_path):
         ("2r-corridor-width_m2.5", "corridor", 2)]
 
 
-def test_the_v2_wire_carries_the_corridor_and_refuses_what_its_type_refuses(corridor):
+def test_the_v3_wire_carries_the_corridor_and_refuses_what_its_type_refuses(corridor):
     spec = corridor_spec()
     act = Act(seq=1, actions=NO_ACTIONS, resets=(spec,))
-    assert decode(encode(act, 2)).resets == (spec,)
+    assert decode(encode(act, 3)).resets == (spec,)
     assert decode(encode(act)).resets == (spec,)  # version 1 carries it under "params"
-    header = encode(Act(seq=1, actions=NO_ACTIONS), 2)[:-4] + (1).to_bytes(4, "little")
+    header = encode(Act(seq=1, actions=NO_ACTIONS), 3)[:-4] + (1).to_bytes(4, "little")
     for params, detail in (
             ({"width_m": 0.5}, "width_m must be in [1, 8] m, got 0.5"),
             ({"width": 2.0}, "width: unknown parameter of scenario corridor (allowed: width_m)"),
@@ -128,19 +131,56 @@ def test_the_v2_wire_carries_the_corridor_and_refuses_what_its_type_refuses(corr
     assert oversized.value.code == "too_large"
 
 
-def test_a_simulator_process_serves_the_corridor_over_v2(corridor, plugin_env):
+def test_version_2_cannot_carry_the_corridor(corridor):
+    act = Act(seq=1, actions=NO_ACTIONS, resets=(corridor_spec(),))
+    with pytest.raises(ProtocolError) as refused:
+        encode(act, 2)
+    assert refused.value.code == "bad_field"
+    assert refused.value.detail.startswith("act.resets[0].scenario: 'corridor' is a plug-in scenario, "
+                                           "which needs protocol version 3")
+
+
+def test_a_corridor_run_serves_the_best_version_that_carries_it(corridor):
+    def agreed(*versions: int, scenario: str = "corridor") -> int:
+        return agreed_version(Hello(sim_name="s", n_envs=1, pid=1, versions=versions), scenario)
+
+    assert agreed(1, 2, 3) == 3 and agreed(1, 2) == 1 and agreed(1) == 1
+    assert agreed(2, scenario="gate") == 2 and agreed(1, 2, scenario="open") == 2
+    with pytest.raises(ProtocolError) as refused:
+        agreed(2)
+    assert refused.value.code == "version" and "needs protocol version 3" in refused.value.detail
+
+
+def test_the_learner_refuses_a_version_2_only_simulator_a_corridor_run(plugin_env, learner_process):
+    learner, endpoint, _ = learner_process("episodes.scenario=corridor", "training.device=cpu",
+                                           "training.tensorboard=false", "progress_bar=false")
+    dealer = zmq.Context.instance().socket(zmq.DEALER)
+    dealer.setsockopt(zmq.LINGER, 0)
+    dealer.connect(endpoint)
+    try:
+        dealer.send(encode(Hello(sim_name="v2-only", n_envs=1, pid=1, versions=(2,))))
+        assert dealer.poll(30_000), "the learner did not answer"
+        refusal = decode(dealer.recv())
+    finally:
+        dealer.close(linger=0)
+    assert isinstance(refusal, Error) and refusal.code == "version", refusal
+    assert refusal.detail == ("hello.versions: [2]: this run's scenario 'corridor' is a plug-in, which "
+                              "needs protocol version 3 (or 1); version 2 carries only open, cylinders, gate")
+
+
+def test_a_simulator_process_serves_the_corridor_over_v3(corridor, plugin_env):
     learner = FakeLearner("--envs", "1")
     try:
         hello = learner.receive()
-        assert isinstance(hello, Hello) and 2 in hello.versions
-        idle = learner.ask(Welcome(run_id="fake", world=WorldSettings(max_ticks=5), version=2))
-        first = learner.ask(encode(Act(seq=idle.seq, actions=NO_ACTIONS, resets=(corridor_spec(),)), 2))
+        assert isinstance(hello, Hello) and 3 in hello.versions
+        idle = learner.ask(Welcome(run_id="fake", world=WorldSettings(max_ticks=5), version=3))
+        first = learner.ask(encode(Act(seq=idle.seq, actions=NO_ACTIONS, resets=(corridor_spec(),)), 3))
         assert isinstance(first, Step) and first.wall_counts.tolist() == [6]
         lower, upper = corridor_walls(first.walls)
         assert (upper[1] - upper[3]) - (lower[1] + lower[3]) == pytest.approx(WIDTH_M)
         learner.send(Goodbye(reason="done"))
         status, out, err = learner.finish()
-        assert status == 0 and "protocol v2" in out, err
+        assert status == 0 and "protocol v3" in out, err
     finally:
         learner.close()
 
