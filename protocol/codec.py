@@ -54,7 +54,7 @@ __all__ = ["MAX_ENVS", "MAX_MESSAGE_BYTES", "MAX_SEQ", "MAX_STR_LEN", "TRANSPORT
            "ProtocolError", "decode", "encode", "frame_version"]
 
 MAP_VERSION = 1
-"""The ``v`` of every msgpack-map frame: version 1's messages, and in version 2 the messages
+"""The ``v`` of every msgpack-map frame: version 1's messages, and in versions 2 and 3 the messages
 without arrays (Hello, Welcome, Error, Goodbye), which travel as in version 1."""
 _MAX_MAP_LEN = 32
 """Widest map on the wire is a Step's envelope, 19 keys."""
@@ -118,7 +118,7 @@ def encode(msg: Message, version: int = 1) -> bytes:
 
 
 def decode(data: bytes, max_bytes: int = MAX_MESSAGE_BYTES) -> Message:
-    """The message in frame ``data``, of either version; ``ProtocolError`` for anything that
+    """The message in frame ``data``, of any version; ``ProtocolError`` for anything that
     breaks the protocol."""
     if len(data) > max_bytes:
         raise ProtocolError("too_large", f"message: {len(data)} bytes, limit {max_bytes}")

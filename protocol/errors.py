@@ -1,8 +1,8 @@
 """The limits every frame is held to, the one exception a refused frame raises, and the
-bounded-integer check both versions hold their integers to.
+bounded-integer check every version holds its integers to.
 
-Both wire versions (``protocol.codec`` for version 1's msgpack maps, ``protocol.binary`` for
-version 2's blobs) refuse with ``ProtocolError`` under the same limits; see docs/protocol.md.
+Every wire version (``protocol.codec`` for version 1's msgpack maps, ``protocol.binary`` for
+versions 2 and 3's blobs) refuses with ``ProtocolError`` under the same limits; see docs/protocol.md.
 """
 
 from __future__ import annotations
@@ -50,7 +50,7 @@ class ProtocolError(Exception):
 
 
 def check_int(value: Any, name: str, lo: int, hi: int) -> int:
-    """``value``, once it is an int in [lo, hi]; both versions check their integers with it."""
+    """``value``, once it is an int in [lo, hi]; every version checks its integers with it."""
     if type(value) is not int:
         raise ProtocolError("bad_field", f"{name}: expected an integer, got {describe(value)}")
     if not lo <= value <= hi:

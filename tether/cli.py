@@ -109,8 +109,8 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--server-key", help="CURVE: the learner's public certificate (NAME.key)")
     sim.add_argument("--key", help="CURVE: this simulator's secret certificate (NAME.key_secret)")
     sim.add_argument("--protocol", type=int, choices=PROTOCOL_VERSIONS, default=PROTOCOL_VERSIONS[-1],
-                     help="the newest protocol version to offer the learner (1: speak version 1 "
-                          "only, as a simulator from before version 2)")
+                     help="the newest protocol version to offer the learner (N offers 1 to N, as a "
+                          "simulator from before version N+1; 1: version 1 only)")
     sim.set_defaults(func=_cmd_sim)
 
     conformance = commands.add_parser(

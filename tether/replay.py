@@ -4,7 +4,7 @@ A simulator is a pure function of the messages it receives: the Welcome names th
 Act names the episodes to start and the wheel-speed changes. So a log is verified by feeding
 the logged learner messages to a fresh simulator and comparing every Step it produces with the
 logged one, byte for byte, in the protocol version the logged Step was written in (a log
-of version 1 verifies as it always did; a learner's log may hold both versions).
+of version 1 verifies as it always did; a learner's log may hold several versions).
 """
 
 from __future__ import annotations

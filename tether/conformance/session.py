@@ -137,7 +137,7 @@ class ConformanceSession:
         version = self.report.version
         places = tuple(Place(env, episode, int(step.tick[env]))
                        for env, episode in enumerate(self._episodes) if episode is not None)
-        if sent_in != version:  # the learner reads either version, so it refuses nothing
+        if sent_in != version:  # the learner reads every version, so it refuses nothing
             self.report.offend("turns", Offence(
                 f"a version-{sent_in} Step in a version-{version} session: both sides write the "
                 f"version agreed in the handshake", step.seq, places))
