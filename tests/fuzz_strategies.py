@@ -415,14 +415,19 @@ DEFECTS["act"] += [_array, _reset, _wide_list]
 DEFECTS["welcome"] += [_world, _versions]
 DEFECTS["hello"].append(_versions)
 DEFECTS["error"].append(_error_code)
+VALUE_DEFECTS = (_not_finite, _bool_byte, _step_values, _reset)
+"""The defects of a Step's or an Act's values, which every version of the wire can carry: for a
+corpus that must meet each of them whatever else it draws."""
 
 
 @st.composite
-def spoilt(draw, message=messages) -> BadMessage:
-    """A valid message of any type with one defect that the codec must refuse."""
+def spoilt(draw, message=messages, only=None) -> BadMessage:
+    """A valid message of any type with one defect that the codec must refuse; ``only``: one of
+    these defects (the message strategy must then draw Steps or Acts)."""
     b = body(draw(message))
     kind = b["type"]
-    defects = [d for d in DEFECTS[kind] if d is not _not_finite or _arrays(b, FLOAT_ARRAYS, True)]
+    defects = [d for d in DEFECTS[kind] if only is None or d in only]
+    defects = [d for d in defects if d is not _not_finite or _arrays(b, FLOAT_ARRAYS, True)]
     defects = [d for d in defects if d is not _bool_byte or _arrays(b, BOOL_ARRAYS, True)]
     b, code, what, field_level = draw(st.sampled_from(defects))(draw, b)
     frame = b if isinstance(b, bytes) else msgpack.packb(b)

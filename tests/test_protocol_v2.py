@@ -29,7 +29,7 @@ from protocol.codec import ProtocolError, ResetMap, decode, encode, frame_versio
 from protocol.messages import Act, Message, Step
 from protocol.scenarios import FLAT_KEYS
 from protocol.world import EpisodeSpec
-from tests.fuzz_strategies import acts, messages, spoilt, steps, truncated
+from tests.fuzz_strategies import VALUE_DEFECTS, acts, messages, spoilt, steps, truncated
 from tests.test_protocol_codec import BAD_FRAMES, BAD_OUTGOING, MESSAGES, assert_same, frame, set_key
 
 ARRAY_MESSAGES = {name: m for name, m in MESSAGES.items() if isinstance(m, Step | Act)}
@@ -274,8 +274,10 @@ def verdict(frame: bytes) -> tuple[str, int] | Message:
 def test_the_fuzz_corpus_gets_the_same_verdicts_in_every_version() -> None:
     compared: dict[int, dict[str, int]] = {version: {} for version in LEAN}
 
+    # Half the corpus is any defect, half a defect of the values, so that each kind of the
+    # latter is met whatever the draws (which depend on the modules loaded before).
     @fuzzing(1500)
-    @given(spoilt(st.one_of(steps(), acts())))
+    @given(st.one_of(spoilt(st.one_of(steps(), acts())), spoilt(st.one_of(steps(), acts()), VALUE_DEFECTS)))
     def same(bad):
         v1 = verdict(bad.frames[0])
         for version in LEAN:  # one corpus for both: the same draws as one version's
