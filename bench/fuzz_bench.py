@@ -42,6 +42,7 @@ from protocol.messages import Act, Error, Goodbye, Hello, Message, Welcome
 from protocol.world import EpisodeSpec, WorldSettings
 from sim_server.vec_env import VecEnv
 from tests.compare import assert_same_training
+from tests.conftest import wait_for, wait_for_file
 from tests.fake_learner import FakeLearner
 from tests.fuzz_strategies import (
     BadMessage,
@@ -158,14 +159,6 @@ def start(argv: list[str]) -> subprocess.Popen:
                             stderr=subprocess.STDOUT, text=True)
 
 
-def wait_for(path: Path, process: subprocess.Popen, what: str, timeout_s: float = 120) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not (path.exists() and path.stat().st_size):
-        if process.poll() is not None or time.monotonic() > deadline:
-            raise RuntimeError(f"{what}: {process.communicate()[0]}")
-        time.sleep(0.01)
-
-
 def finished(process: subprocess.Popen, what: str) -> None:
     out, _ = process.communicate(timeout=3600)
     if process.returncode:
@@ -243,8 +236,7 @@ def fuzz_training(scratch: Path, messages: int, episodes: int, pool_size: int) -
     finished(start(["run", "--run-dir", str(straight_dir), *training(episodes)]), "the straight run")
 
     learner = start(["learn", "--run-dir", str(fuzzed_dir), *training(episodes)])
-    wait_for(fuzzed_dir / "endpoint", learner, "the learner did not start")
-    endpoint = (fuzzed_dir / "endpoint").read_text().strip()
+    endpoint = wait_for_file(fuzzed_dir / "endpoint", learner, timeout=120)
     busy = take_an_episode(endpoint)
     drawing = time.perf_counter()
     pools = {"busy": draw(bad_for_learner(LearnerView(said_hello=True, n_envs=1, next_seq=1,
@@ -258,7 +250,9 @@ def fuzz_training(scratch: Path, messages: int, episodes: int, pool_size: int) -
 
     fuzzing = time.perf_counter()
     sim = start(["sim", "--endpoint", endpoint, "--envs", "1", "--name", "sim-0"])
-    wait_for(fuzzed_dir / "episodes.jsonl", sim, "no episode finished")  # from here on they overlap
+    records = fuzzed_dir / "episodes.jsonl"
+    wait_for(lambda: records.exists() and records.stat().st_size > 0, sim, "the first record",
+             deadline_s=120)  # from here on the flood and the training overlap
     tallies["limits"] = the_limits(endpoint)
     going = threading.Event()
     going.set()

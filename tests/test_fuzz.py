@@ -11,8 +11,6 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-import time
-from pathlib import Path
 
 import numpy as np
 import zmq
@@ -24,7 +22,7 @@ from protocol.messages import Act, Error, Goodbye, Hello, Message, Welcome
 from protocol.world import EpisodeSpec, WorldSettings
 from sim_server.vec_env import VecEnv
 from tests.compare import assert_same_training
-from tests.conftest import ROOT
+from tests.conftest import ROOT, wait_for
 from tests.fake_learner import FakeLearner
 from tests.fuzz_strategies import (
     BadMessage,
@@ -140,7 +138,9 @@ def test_a_fuzzed_training_run_ends_bit_for_bit_as_one_without(learner_process, 
     assert isinstance(busy.ask(Goodbye(reason="fuzzed")), Goodbye)
 
     sim = _start(["tether", "sim", "--endpoint", endpoint, "--envs", "1", "--name", "sim-0"])
-    _wait_for_first_record(run_dir, sim)  # from here on, the fuzzing and the training overlap
+    records = run_dir / "episodes.jsonl"
+    wait_for(lambda: records.exists() and records.stat().st_size > 0, sim, "the first record",
+             deadline_s=60)  # from here on, the fuzzing and the training overlap
     idle = Peer(endpoint, LearnerView(said_hello=True, n_envs=3))
     assert isinstance(idle.ask(Hello(sim_name="fuzz-idle", n_envs=3, pid=2)), Welcome)
     strangers = [Peer(endpoint), Peer(endpoint)]  # they never say Hello
@@ -161,14 +161,6 @@ def test_a_fuzzed_training_run_ends_bit_for_bit_as_one_without(learner_process, 
     assert not any(key.startswith("refused_by_sim") for key in stats)
     assert stats["episodes_finished"] == 3
     assert_same_training(tmp_path / "straight", run_dir, episodes=3)
-
-
-def _wait_for_first_record(run_dir: Path, sim: subprocess.Popen) -> None:
-    records = run_dir / "episodes.jsonl"
-    deadline = time.monotonic() + 60
-    while not (records.exists() and records.stat().st_size):
-        assert sim.poll() is None and time.monotonic() < deadline, "no episode finished"
-        time.sleep(0.01)
 
 
 def fuzz_simulator(learner: FakeLearner, view: SimView, examples: int) -> int:
