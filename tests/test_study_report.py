@@ -29,16 +29,25 @@ COUNTS = {  # successes of 500 per seed; the paper: 64.4 % at 4r-cyl2, 48.8 % at
 @pytest.fixture(scope="module")
 def study_dir(tmp_path_factory) -> Path:
     """DQN trained on 4 robots over three seeds, tested at 2 and 4 obstacles, as unit files."""
-    root = tmp_path_factory.mktemp("study")
+    out = fabricated(tmp_path_factory.mktemp("study"), {"obstacles": {"train": ["4r-open"], "test": [
+        {"scenario": "cylinders", "obstacles": 2}, {"scenario": "cylinders", "obstacles": 4}]}}, COUNTS)
+    records = cell_dir(out, "dqn-4r-open-s2") / "run" / "episodes.jsonl"
+    records.parent.mkdir(parents=True)
+    records.write_text("".join(json.dumps({"episode": e, "success": False, "return_mean": -9.0}) + "\n"
+                               for e in range(300)))
+    redraw(out)
+    return out
+
+
+def fabricated(root: Path, experiments: dict, counts: dict[str, tuple[int, ...]]) -> Path:
+    """A study directory of DQN on three seeds, trained and tested by hand (no processes run):
+    ``counts`` gives each test point's successes of 500 per seed. Returns the directory."""
     study_file = root / "study.yaml"
     study_file.write_text(yaml.safe_dump({
         "name": "by-hand", "methods": ["dqn"], "seeds": [0, 1, 2],
         "training": {"dqn": {"config": str(ROOT / "configs/dqn-fast.yaml"),
                              "set": {"episodes.count": 300}}},
-        "conditions": {"open": {}},
-        "experiments": {"obstacles": {"train": ["4r-open"], "test": [
-            {"scenario": "cylinders", "obstacles": 2}, {"scenario": "cylinders", "obstacles": 4}]}},
-        "paper": str(PAPER_FILE),
+        "conditions": {"open": {}}, "experiments": experiments, "paper": str(PAPER_FILE),
     }))
     out = root / "out"
     study = prepare(out, study_file)
@@ -50,15 +59,10 @@ def study_dir(tmp_path_factory) -> Path:
             "episodes": 300, "env_ticks": 1000, "wall_s": 60.0, "selected_checkpoint": "episode-00100.pt",
             "validation": validation | {"success_rate": validation["successes"] / 20}, "provenance": None})
         for point, _, _ in cell.points:
-            successes = COUNTS[point.name][cell.seed]
+            successes = counts[point.name][cell.seed]
             write_json(cell_dir(out, cell) / "tests" / f"{point.name}.json", {
                 "episodes": 500, "successes": successes, "success_rate": successes / 500,
                 "mean_ticks": 2000.0, "wall_s": 10.0})
-    records = cell_dir(out, "dqn-4r-open-s2") / "run" / "episodes.jsonl"
-    records.parent.mkdir(parents=True)
-    records.write_text("".join(json.dumps({"episode": e, "success": False, "return_mean": -9.0}) + "\n"
-                               for e in range(300)))
-    redraw(out)
     return out
 
 

@@ -1,5 +1,6 @@
 """report.md: how this study differs from the paper, its caveats, our verdict on each of the
-paper's findings, every experiment's figure and table with the paper's number beside ours, the
+paper's findings, every experiment's figure and table with the paper's number beside ours and,
+where it tests failures or a gate, which test episodes fail (tether.study.breakdown), the
 training curves, and where each model came from. It is drawn from results alone
 (`tether study --report DIR`).
 
@@ -18,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from learner.atomic import write_text_atomically
-from tether.study import caveats, cost, curves, figures, findings, paper_diff
+from tether.study import breakdown, caveats, cost, curves, figures, findings, paper_diff
 from tether.study.estimate import cell_config
 from tether.study.results import cell_dir, read_json
 from tether.study.spec import KIND_PATTERN, Cell, Study, cells
@@ -54,12 +55,14 @@ def write_report(out: Path, study: Study, results: dict[str, Any]) -> None:
                   *findings.table(findings.verdicts(paper["findings"], results["points"])), "",
                   f"Thresholds (ours): robust means within {findings.ROBUST_POINTS:g} points, a "
                   f"slight drop at most {findings.SLIGHT_DROP_POINTS:g}.", ""]
+    broken_down: set[tuple[str, str, str]] = set()
     for name, experiment in study.experiments.items():
         lines += [f"## {name.replace('_', ' ').capitalize()}", ""]
         figure = _figure(out, study, name, experiment, results["points"])
         if figure:
             lines += [f"![{name}]({figure})", ""]
         lines += _table(study, found, name, experiment, results, paper)
+        lines += _breakdown(out, study, found, name, experiment, results["rows"], broken_down)
         if experiment.record_episodes:
             lines += ["", *_trajectories(out, study, found, name, experiment, results["rows"])]
         lines.append("")
@@ -100,19 +103,17 @@ def _table(study: Study, found: list[Cell], name: str, experiment: Any,
     """A row per model and test point: each seed, the pooled rate and the paper's number."""
     rows = {(r["cell"], r["point"]): r for r in results["rows"]}
     pooled = {(p["method"], p["kind"], p["point"]): p for p in results["points"]}
-    models = list(dict.fromkeys((c.method, c.kind) for c in found if c.kind in experiment.train))
     with_paper = any(p["experiment"] == name for p in paper.get("success_pct", []))
     header = ["model", "training", "test", *(f"seed {s}" for s in study.seeds), "pooled [95 %]"]
     if with_paper:
         header += ["paper", "ours − paper", "vs paper"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    for method, kind in models:
-        mine = [c for c in found if (c.method, c.kind) == (method, kind)]
+    for method, kind, mine in _models(found, experiment):
         label = results["cells"][mine[0].name]["training_label"]
         for point, asked, _ in mine[0].points:
             if name not in asked:
                 continue
-            out = [f"{method.upper()}, {kind_words(study, kind)}", label, point_words(point)]
+            out = [_model_words(study, method, kind), label, point_words(point)]
             for cell in mine:
                 row = rows.get((cell.name, point.name))
                 failed = row is None and results["cells"][cell.name]["status"] == "failed"
@@ -126,6 +127,48 @@ def _table(study: Study, found: list[Cell], name: str, experiment: Any,
                         [f"{value:.1f} %", f"{pool['minus_paper']:+.1f}", pool["vs_paper"]])
             lines.append("| " + " | ".join(out) + " |")
     return lines
+
+
+def _models(found: list[Cell], experiment: Any) -> list[tuple[str, str, list[Cell]]]:
+    """Each model the experiment trains (method and training kind) with its cells, a seed each."""
+    models = dict.fromkeys((c.method, c.kind) for c in found if c.kind in experiment.train)
+    return [(method, kind, [c for c in found if (c.method, c.kind) == (method, kind)])
+            for method, kind in models]
+
+
+def _model_words(study: Study, method: str, kind: str) -> str:
+    return f"{method.upper()}, {kind_words(study, kind)}"
+
+
+def _breakdown(out: Path, study: Study, found: list[Cell], name: str, experiment: Any,
+               rows: list[dict[str, Any]], shown: set[tuple[str, str, str]]) -> list[str]:
+    """Under an experiment with failures or a gate: which test episodes each model fails, its
+    episodes grouped by their layouts (tether.study.breakdown); once per model and tested point,
+    under the first experiment that tests it (``shown``)."""
+    outcomes = {(r["cell"], r["point"]): r.get("outcomes") for r in rows}
+    lines, notes = [], {}
+    for method, kind, mine in _models(found, experiment):
+        for point, asked, _ in mine[0].points:
+            if (name not in asked or breakdown.grouped_by(point) is None
+                    or (method, kind, point.name) in shown):
+                continue
+            tested = [(c, outcomes[(c.name, point.name)]) for c in mine
+                      if (c.name, point.name) in outcomes]
+            if not tested:
+                continue
+            shown.add((method, kind, point.name))
+            notes[breakdown.grouped_by(point)] = None
+            counts = breakdown.pooled([(point, cell_config(out, c).world, kept)
+                                       for c, kept in tested if kept])
+            lines.append((_model_words(study, method, kind), point_words(point),
+                          [(c.seed, bool(kept)) for c, kept in tested], counts))
+    if not lines:
+        return []
+    return ["", "### Which test episodes fail", "",
+            f"Each model's test episodes grouped by their layout ({'; '.join(notes)}), as "
+            "successes / episodes summed over the seeds listed; a seed tested before the study "
+            "kept each episode's outcome is listed as having none.", "",
+            *breakdown.table(lines)]
 
 
 def _figure(out: Path, study: Study, name: str, experiment: Any,

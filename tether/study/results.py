@@ -4,7 +4,8 @@ Each piece of work leaves its own file, written atomically when it is done, so a
 killed at any moment keeps everything finished and nothing half-written:
 
 - ``cells/CELL/trained.json``: the cell is trained and selected (``models/CELL.pt``);
-- ``cells/CELL/tests/POINT.json``: the cell is tested at that point;
+- ``cells/CELL/tests/POINT.json``: the cell is tested at that point (``cells/CELL/tests/POINT/``
+  holds that test's run directory, its episode records);
 - ``cells/CELL/failed.json``: the cell's last failure, after its retries.
 
 ``results.json`` and ``results.csv`` are gathered from those files (``gather``); a study
@@ -80,6 +81,19 @@ def point_file(out: Path, cell: Cell, point: TestPoint) -> Path:
     return cell_dir(out, cell) / TESTS_DIR / f"{point.name}.json"
 
 
+def test_run_dir(out: Path, cell: Cell, point: TestPoint) -> Path:
+    return cell_dir(out, cell) / TESTS_DIR / point.name
+
+
+def outcomes(run_dir: Path) -> str | None:
+    """Each test episode's outcome, '1' a success and '0' not, in test-stream order (episode 0
+    first), from a test run's records; None where the run directory holds none."""
+    if not (run_dir / "episodes.jsonl").is_file():
+        return None
+    success = {r["episode"]: r["success"] for r in read_records(run_dir)}
+    return "".join("1" if success[index] else "0" for index in range(len(success)))
+
+
 def read_json(path: Path) -> dict[str, Any] | None:
     """A finished piece's file, or None while it is not there."""
     try:
@@ -133,6 +147,8 @@ def gather(out: Path, study: Study, found: list[Cell]) -> dict[str, Any]:
         for point, experiments, _ in cell.points:
             result = tested(out, cell, point)
             if result is not None:
+                if result.get("outcomes") is None:  # a point tested before its file kept them
+                    result["outcomes"] = outcomes(test_run_dir(out, cell, point))
                 rows.append(_row(cell, point, experiments, training, result))
     from tether.study.cost import cost  # cost reads this module's unit files
 
@@ -229,7 +245,7 @@ def _row(cell: Cell, point: TestPoint, experiments: tuple[str, ...],
         "training_wall_s": training.get("wall_s"), "training_env_ticks": training.get("env_ticks"),
         "training_episodes": training.get("episodes"),
         "selected_checkpoint": training.get("selected_checkpoint"),
-        "test_provenance": result.get("provenance"),
+        "test_provenance": result.get("provenance"), "outcomes": result["outcomes"],
     }
 
 
@@ -256,7 +272,7 @@ def restore(out: Path, study: Study, found: list[Cell]) -> int:
                     "episodes": row["episodes"], "successes": row["successes"],
                     "success_rate": row["success_rate"], "mean_ticks": row["mean_ticks"],
                     "wall_s": row["test_wall_s"], "provenance": row.get("test_provenance"),
-                    "restored_from": RESULTS_JSON})
+                    "outcomes": row.get("outcomes"), "restored_from": RESULTS_JSON})
                 written += 1
     return written
 

@@ -46,8 +46,10 @@ from tether.study.results import (
     TRAINED_FILE,
     cell_dir,
     model_path,
+    outcomes,
     point_file,
     read_json,
+    test_run_dir,
     tested,
     write_json,
 )
@@ -103,13 +105,14 @@ def test(out: Path, study: Study, cell: Cell, point: TestPoint, kept: int) -> di
     """Test the cell's model at ``point``; keep message logs of its first ``kept`` episodes."""
     count = study.test_episodes
     started = time.monotonic()
-    run_dir = _fresh(cell_dir(out, cell) / TESTS_DIR / point.name)
+    run_dir = _fresh(test_run_dir(out, cell, point))
     summary = evaluate_checkpoint(model_path(out, cell), cell_config(out, cell).world,
                                   _test_episodes(point), count, "test", run_dir,
                                   **{"sims.envs": min(study.test_envs, count)})
     result = {key: summary[key] for key in ("episodes", "successes", "success_rate", "mean_ticks")}
     result["wall_s"] = round(time.monotonic() - started, 1)
     result["provenance"] = provenance()
+    result["outcomes"] = outcomes(run_dir)  # which episodes failed (tether.study.breakdown)
     if kept:
         result["log"], log_dir = _record(out, study, cell, point, kept)
         result["log_matches_test"] = same_outcomes(log_dir, run_dir)
