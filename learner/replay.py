@@ -63,6 +63,10 @@ class OffPolicySettings:
     """Every reward is multiplied by this before it is learned from. A positive scale leaves the
     best policy as it is but puts the values in reach of Adam's steps: at the paper's reward
     (about -2 a tick) they are thousands for any long horizon."""
+    progress_reward_per_m: float = 0.0
+    """Added to every learned reward for each metre the cylinder came nearer the goal over the
+    tick (learner.progress_reward): the paper's reward values the direction of a move, not its
+    speed; 0 learns from the paper's reward alone."""
     n_step: int = 1
     """Ticks of real reward in every learning target before it bootstraps, then with γⁿ
     (learner.n_step); 1 is the one-tick target of the paper."""
@@ -75,6 +79,9 @@ class OffPolicySettings:
     def __post_init__(self) -> None:
         if not self.reward_scale > 0.0:
             raise ValueError(f"reward_scale must be positive, got {self.reward_scale}")
+        if self.progress_reward_per_m < 0.0:
+            raise ValueError("progress_reward_per_m must be 0 (off) or more, "
+                             f"got {self.progress_reward_per_m}")
         if self.n_step < 1:
             raise ValueError(f"n_step must be at least 1 (one tick), got {self.n_step}")
         if self.greedy_ensemble < 1:

@@ -20,6 +20,7 @@ from learner.checkpoint import load_checkpoint, save_checkpoint
 from learner.controller import ActRequest, on_acting_rows, status_mask
 from learner.export import algorithm_of, is_export, load_export
 from learner.n_step import NStepReturns, Transitions
+from learner.progress_reward import goal_distance, progress_rewards
 from learner.provenance import provenance
 from learner.records import EpisodeRecord
 from learner.replay import ReplayBuffer
@@ -38,6 +39,7 @@ class Pending:
     obs: np.ndarray
     actions: np.ndarray
     alive: np.ndarray
+    goal_distance: np.ndarray | None  # (E,) m, where progress is rewarded
 
 
 @dataclass
@@ -97,7 +99,8 @@ class TrainingController:
         acted = on_acting_rows(requests, explore, space.action_shape, space.action_dtype)
         wheels = []
         for (sim, step, acting, starts, acting_envs), chosen in zip(requests, acted, strict=True):
-            self._pending[sim] = Pending(starts, step.status, step.obs, chosen, step.alive)
+            self._pending[sim] = Pending(starts, step.status, step.obs, chosen, step.alive,
+                                         self._goal_distance(step))
             self.env_ticks += acting_envs
             self._update_credit += acting_envs * self.updates_per_env_tick
             wheel = space.to_wheel_deltas(chosen)
@@ -161,6 +164,10 @@ class TrainingController:
         self._update_credit = float(state["update_credit"])
         self._losses.total, self._losses.count = float(state["losses"][0]), int(state["losses"][1])
 
+    def _goal_distance(self, step: Step) -> np.ndarray | None:
+        """The cylinders' distances to their goals, where progress is rewarded."""
+        return goal_distance(step) if self.algorithm.config.progress_reward_per_m else None
+
     def _store(self, sim: str, step: Step, starts: np.ndarray) -> None:
         """Store the transitions that end in ``step``: envs that continued from the Step before
         (n-step ones, when ``n_step`` > 1, as they are completed)."""
@@ -174,8 +181,13 @@ class TrainingController:
         before = now - starts[env_of_row] + pending.starts[env_of_row]
         valid = pending.alive[before] & step.alive[now]
         now, before, env_of_row = now[valid], before[valid], env_of_row[valid]
-        tick = Transitions(pending.obs[before], pending.actions[before], step.reward[now],
-                           step.obs[now], step.terminated[env_of_row], step.truncated[env_of_row])
+        rewards = step.reward[now]
+        if pending.goal_distance is not None:
+            rewards = rewards + progress_rewards(
+                self.algorithm.config.progress_reward_per_m, pending.goal_distance[env_of_row],
+                self._goal_distance(step)[env_of_row])
+        tick = Transitions(pending.obs[before], pending.actions[before], rewards, step.obs[now],
+                           step.terminated[env_of_row], step.truncated[env_of_row])
         if self._n_step is not None:
             tick = self._n_step.add(sim, env_of_row, now - starts[env_of_row], tick)
         self.replay.add_batch(*tick)

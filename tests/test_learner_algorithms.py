@@ -202,7 +202,7 @@ def test_configs_come_as_overrides_or_dataclasses_and_contradictions_are_refused
 
 @pytest.mark.parametrize(("name", "key", "value"), [
     ("dqn", "hand_backward", True), ("dqn", "target_average", 5), ("ddqn", "target_update_tau", 0.002),
-    ("td3", "actor_average_tau", 2e-4), ("td3", "progress_reward_per_m", 20.0),
+    ("td3", "actor_average_tau", 2e-4),
     ("dqn", "learning_rate_decay_steps", 250_000), ("dqn", "learning_rate_end_fraction", 0.1)])
 def test_a_dropped_research_setting_is_refused_by_name(name, key, value):
     # Probes tried and dropped (docs/training.md): a config that still sets one fails loudly.
