@@ -9,6 +9,8 @@ params:
   algorithm.n_step: {type: int, low: 1, high: 5}
   algorithm.hidden_sizes: {choices: [[64, 128], [128, 128], [256, 256]]}
   training.updates_per_env_tick: {low: 0.0625, high: 1.0, log: true}
+  # The paper's reward values a move's direction, not its speed (docs/training.md, learning target).
+  algorithm.progress_reward_per_m: {low: 0.0, high: 40.0}
 # Judged on the paper study's training conditions at once (configs/studies/paper.yaml), so that
 # a recipe is robust rather than tuned to one arena.
 conditions:
