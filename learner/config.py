@@ -251,13 +251,20 @@ class ExperimentConfig:
 def load_config(path: str | Path | None, overrides: dict[str, Any] | None = None) -> ExperimentConfig:
     """Read a YAML file (or the defaults) over the files it extends, then apply dotted
     ``key: value`` overrides."""
-    data: Any = {} if path is None else read_config(path)
+    return config_from_data({} if path is None else read_config(path), overrides, str(path or "config"))
+
+
+def config_from_data(data: Any, overrides: dict[str, Any] | None = None,
+                     source: str = "config") -> ExperimentConfig:
+    """The config of a file's plain data (as `read_config` gives it) with dotted ``key: value``
+    overrides; errors name ``source``. For a copy held as text (a study's, before it is
+    written)."""
     for key, value in (overrides or {}).items():
         data = _with_dotted(data, key.split("."), value)
     try:
         return from_dict(ExperimentConfig, data)
     except SchemaError as err:
-        raise ConfigError(f"{path or 'config'}: {err}") from None
+        raise ConfigError(f"{source}: {err}") from None
 
 
 def read_config(path: str | Path) -> Any:

@@ -188,6 +188,10 @@ def _parser() -> argparse.ArgumentParser:
     study.add_argument("--out", type=Path, help="study directory: results, models, run dirs")
     study.add_argument("--only", action="append", metavar="PATTERN",
                        help="only the cells matching this shell pattern, e.g. 'ddqn-*' (repeatable)")
+    study.add_argument("--retrain", action="append", metavar="PATTERN",
+                       help="retire the cells matching this shell pattern to DIR/retired/ and "
+                            "train them again: the study file may change what cells train with "
+                            "(repeatable)")
     study.add_argument("--dry-run", action="store_true",
                        help="list the cells and test points with their estimated cost; run nothing")
     study.add_argument("--address", help="join this Ray cluster (auto, or HOST:PORT) instead of "
@@ -487,7 +491,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
     from tether.study.command import study_command
 
     return study_command(args.study, args.out, only=args.only, dry_run=args.dry_run,
-                         address=args.address, report=args.report)
+                         address=args.address, report=args.report, retrain=args.retrain)
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:

@@ -1,4 +1,5 @@
-"""What `tether study` does with its arguments: run, list (--dry-run) or redraw (--report)."""
+"""What `tether study` does with its arguments: run (--retrain some cells first), list
+(--dry-run) or redraw (--report)."""
 
 from __future__ import annotations
 
@@ -9,15 +10,22 @@ from tether.study.spec import StudyError, cells, check_cell_configs, load_study,
 
 
 def study_command(study_path: Path | None, out: Path | None, *, only: list[str] | None,
-                  dry_run: bool, address: str | None, report: Path | None) -> int:
+                  dry_run: bool, address: str | None, report: Path | None,
+                  retrain: list[str] | None) -> int:
     if report is not None:
-        if study_path or out or dry_run or only:
+        if study_path or out or dry_run or only or retrain:
             raise StudyError("--report DIR redraws a study directory alone: drop the other "
                              "arguments")
         return redraw(report)
     if study_path is None:
         raise StudyError("tether study needs a study file (e.g. configs/studies/paper.yaml)")
+    if retrain and out is None:
+        raise StudyError("--retrain retires cells of a study directory: give it --out DIR")
     if dry_run:
+        if retrain:
+            from tether.study.retrain import retire_lines
+
+            print("\n".join(retire_lines(out, study_path, retrain)))
         study, _ = load_study(study_path)
         found = matching(cells(study), only)
         check_cell_configs(Path.cwd(), found)
@@ -30,7 +38,7 @@ def study_command(study_path: Path | None, out: Path | None, *, only: list[str] 
         raise StudyError("tether study needs --out DIR, the study directory")
     from tether.study.engine import run_study
 
-    return run_study(study_path, out, only, address)
+    return run_study(study_path, out, only, address, retrain)
 
 
 def redraw(out: Path) -> int:

@@ -11,7 +11,6 @@ wrote into the study directory, so killing the driver loses nothing finished.
 
 from __future__ import annotations
 
-import json
 import os
 import subprocess
 import sys
@@ -24,7 +23,6 @@ from protocol.scenarios import PLUGINS_ENV
 from tether.lifetime import ending_with_this_process, stop_process_group
 from tether.study.estimate import estimate_s, measured_scale, unit_cpus
 from tether.study.results import (
-    EVENTS_FILE,
     FAILED_FILE,
     cell_dir,
     failure,
@@ -33,9 +31,11 @@ from tether.study.results import (
     restore,
     tested,
     trained,
+    write_event,
     write_json,
     write_results,
 )
+from tether.study.retrain import prepare_retraining
 from tether.study.spec import Cell, Study, TestPoint, cells, check_cell_configs, matching
 from tether.study.store import prepare
 
@@ -82,10 +82,11 @@ class Unit:
 
 
 def run_study(study_path: Path, out: Path, only: list[str] | None = None,
-              address: str | None = None) -> int:
-    """Run every unit of the study that ``out`` does not hold yet; 0 when all succeeded."""
+              address: str | None = None, retrain: list[str] | None = None) -> int:
+    """Run every unit of the study that ``out`` does not hold yet, after retiring the cells
+    ``retrain`` names (tether.study.retrain); 0 when all succeeded."""
     out = out.resolve()
-    study = prepare(out, study_path)
+    study = prepare(out, study_path) if not retrain else prepare_retraining(out, study_path, retrain)
     found = matching(cells(study), only)
     check_cell_configs(out, found)
     restored = restore(out, study, found)
@@ -113,7 +114,7 @@ def run_unit(out: str, unit_args: list[str], log: str) -> dict[str, Any]:
     ``started`` event names the Ray node it runs on."""
     import ray
 
-    _event(Path(out), "started", unit=" ".join(unit_args), node=ray.get_runtime_context().get_node_id())
+    write_event(Path(out), "started", unit=" ".join(unit_args), node=ray.get_runtime_context().get_node_id())
     Path(log).parent.mkdir(parents=True, exist_ok=True)
     started = time.monotonic()
     with open(log, "a", encoding="utf-8") as sink:
@@ -132,13 +133,6 @@ def run_unit(out: str, unit_args: list[str], log: str) -> dict[str, Any]:
 def _last_line(log: Path) -> str:
     lines = [line for line in log.read_text(errors="replace").splitlines() if line.strip()]
     return lines[-1].strip() if lines else "no output"
-
-
-def _event(out: Path, event: str, **details: Any) -> None:
-    """One line in the study's events.jsonl (a single short append: whole lines)."""
-    line = json.dumps({"time": round(time.time(), 3), "event": event} | details) + "\n"
-    with open(out / EVENTS_FILE, "a", encoding="utf-8") as events:
-        events.write(line)
 
 
 class _Driver:
@@ -229,17 +223,17 @@ class _Driver:
         if outcome["ok"]:
             self.units_done += 1
             print(f"  done    {unit.label} ({outcome['wall_s'] / 60:.1f} min)", flush=True)
-            _event(self.out, "done", unit=unit.event_name, wall_s=outcome["wall_s"])
+            write_event(self.out, "done", unit=unit.event_name, wall_s=outcome["wall_s"])
             if unit.point is None:
                 self._queue_cell(unit.cell)
             self._write(report=self._cell_complete(unit.cell))
         elif unit.attempt < self.study.retries:
             print(f"  retry   {unit.label}: {outcome['error']}", flush=True)
-            _event(self.out, "retry", unit=unit.event_name, error=outcome["error"])
+            write_event(self.out, "retry", unit=unit.event_name, error=outcome["error"])
             self.waiting.append(replace(unit, attempt=unit.attempt + 1))
         else:
             print(f"  failed  {unit.label}: {outcome['error']}", flush=True)
-            _event(self.out, "failed", unit=unit.event_name, error=outcome["error"])
+            write_event(self.out, "failed", unit=unit.event_name, error=outcome["error"])
             self.failed.add(unit.cell.name)
             write_json(cell_dir(self.out, unit.cell) / FAILED_FILE,
                        {"unit": unit.label, "attempts": unit.attempt + 1, "error": outcome["error"]})

@@ -57,13 +57,22 @@ def expected_episodes(study: Study, config: ExperimentConfig) -> float:
 
 
 def cell_config(root: Path, cell: Cell) -> ExperimentConfig:
-    """The run config a cell trains with. Read once per study run: a study directory's copies
-    of its configs do not change under it, and the progress line asks for every pending unit's."""
-    return _load(root / cell.training.config, json.dumps(cell.overrides, sort_keys=True))
+    """The run config a cell trains with. Read once per version of its file, as the progress
+    line asks for every pending unit's: `--retrain` replaces a study directory's copies."""
+    path = root / cell.training.config
+    return _load(path, _version(path), json.dumps(cell.overrides, sort_keys=True))
+
+
+def _version(path: Path) -> int | None:
+    """When the file last changed (a copy is replaced, never edited in place); None if absent."""
+    try:
+        return path.stat().st_mtime_ns
+    except OSError:
+        return None
 
 
 @lru_cache(maxsize=256)
-def _load(path: Path, overrides: str) -> ExperimentConfig:
+def _load(path: Path, version: int | None, overrides: str) -> ExperimentConfig:
     return load_config(path, json.loads(overrides))
 
 

@@ -22,11 +22,13 @@ import csv
 import io
 import json
 import math
+import time
 from pathlib import Path
 from typing import Any
 
 from learner.algorithms import default_config
 from learner.atomic import write_text_atomically
+from learner.config import ExperimentConfig
 from learner.provenance import provenance
 from learner.records import read_records
 from protocol.schema import to_dict
@@ -118,6 +120,13 @@ def read_events(out: Path) -> list[dict[str, Any]]:
     return events
 
 
+def write_event(out: Path, event: str, **details: Any) -> None:
+    """One line in the study's events.jsonl (a single short append: whole lines)."""
+    line = json.dumps({"time": round(time.time(), 3), "event": event} | details) + "\n"
+    with open(out / EVENTS_FILE, "a", encoding="utf-8") as events:
+        events.write(line)
+
+
 def trained(out: Path, cell: Cell) -> dict[str, Any] | None:
     """The cell's training summary once it is trained, selected and its model in place."""
     summary = read_json(cell_dir(out, cell) / TRAINED_FILE)
@@ -163,7 +172,11 @@ def run_config(out: Path, cell: Cell) -> dict[str, Any]:
     settings with their defaults, learning rates as numbers."""
     from tether.study.estimate import cell_config  # estimate reads this module's events
 
-    config = cell_config(out, cell)
+    return run_settings(cell_config(out, cell))
+
+
+def run_settings(config: ExperimentConfig) -> dict[str, Any]:
+    """A resolved config as `run_config` gives it: two configs that train alike compare equal."""
     algorithm = default_config(config.policy, config.algorithm)
     settings = to_dict(algorithm)
     if hasattr(algorithm, "actor_critic_rates"):
@@ -275,6 +288,18 @@ def restore(out: Path, study: Study, found: list[Cell]) -> int:
                     "outcomes": row.get("outcomes"), "restored_from": RESULTS_JSON})
                 written += 1
     return written
+
+
+def forget(out: Path, study: Study, names: set[str]) -> None:
+    """Drop cells from ``out/results.json``, pooled points recomputed without them, so that
+    `restore` cannot write their rows back once a new model of the same name is in place."""
+    results = read_json(out / RESULTS_JSON)
+    if results is None:
+        return
+    rows = [row for row in results["rows"] if row["cell"] not in names]
+    write_results(out, results | {
+        "cells": {name: entry for name, entry in results["cells"].items() if name not in names},
+        "rows": rows, "points": pool_points(rows, published(paper_numbers(out, study)))})
 
 
 def write_results(out: Path, results: dict[str, Any]) -> None:

@@ -276,13 +276,14 @@ def _cell(study: Study, method: str, robots: int, condition_name: str, seed: int
                 settings=condition, training=study.training[method], overrides=overrides, points=points)
 
 
-def matching(found: list[Cell], patterns: list[str] | None) -> list[Cell]:
-    """The cells whose names match any of the shell-style ``patterns`` (all when none)."""
+def matching(found: list[Cell], patterns: list[str] | None, flag: str = "--only") -> list[Cell]:
+    """The cells whose names match any of the shell-style ``patterns`` (all when none); the
+    error names the ``flag`` that gave them."""
     if not patterns:
         return found
     chosen = [c for c in found if any(fnmatch.fnmatchcase(c.name, p) for p in patterns)]
     if not chosen:
-        raise StudyError(f"--only {' '.join(patterns)}: no cell matches "
+        raise StudyError(f"{flag} {' '.join(patterns)}: no cell matches "
                          f"(cells: {', '.join(c.name for c in found)})")
     return chosen
 

@@ -12,7 +12,7 @@ from typing import Any
 import yaml
 
 from learner.atomic import write_text_atomically
-from learner.config import ConfigError, read_config
+from learner.config import ConfigError, parse_yaml, read_config
 from tether.study.spec import Study, StudyError, load_study, parse_study
 
 STUDY_FILE = "study.yaml"
@@ -22,6 +22,17 @@ PAPER_FILE = "paper.yaml"
 
 def prepare(out: Path, study_path: Path) -> Study:
     """Copy the study into ``out``, or check that ``out`` already holds this same study."""
+    files = study_files(study_path)
+    changed = differing(out, files)
+    if changed:
+        raise another_study(out, changed[0], "continue it with the same study file, "
+                            "--retrain the cells a new recipe changes, or choose another --out")
+    return write_study(out, files, study_path)
+
+
+def study_files(study_path: Path) -> dict[str, str]:
+    """What a study directory holds of the study in ``study_path``, by file name: each training
+    config flattened, the paper's numbers, and the study file naming those copies (last)."""
     _, data = load_study(study_path)
     files: dict[str, str] = {}
     training = {}
@@ -35,11 +46,27 @@ def prepare(out: Path, study_path: Path) -> Study:
         files[PAPER_FILE] = _read(Path(data["paper"]), "paper")
         resolved["paper"] = PAPER_FILE
     files[STUDY_FILE] = yaml.safe_dump(resolved, sort_keys=False)
-    _refuse_another_study(out, files)
+    return files
+
+
+def study_of(files: dict[str, str], source: str) -> Study:
+    """The study that ``files`` (`study_files`, or a directory's `kept_files`) hold."""
+    return parse_study(parse_yaml(files[STUDY_FILE]), source)
+
+
+def write_study(out: Path, files: dict[str, str], study_path: Path) -> Study:
+    """Write ``files`` into ``out``, each atomically and the study file last."""
     for name, text in files.items():
         (out / name).parent.mkdir(parents=True, exist_ok=True)
         write_text_atomically(out / name, text)
-    return parse_study(resolved, str(study_path))
+    return study_of(files, str(study_path))
+
+
+def kept_files(out: Path) -> dict[str, str]:
+    """The study and training configs ``out`` holds, by file name as `study_files` names them."""
+    data = parse_yaml((out / STUDY_FILE).read_text())
+    names = [STUDY_FILE, *(plan["config"] for plan in data.get("training", {}).values())]
+    return {name: (out / name).read_text() for name in names}
 
 
 def load_resolved(out: Path) -> Study:
@@ -72,13 +99,14 @@ def _read(path: Path, key: str) -> str:
         raise StudyError(f"{key}: cannot read {path}: {err.strerror}") from None
 
 
-def _refuse_another_study(out: Path, files: dict[str, str]) -> None:
-    """A directory keeps one study: continuing it with a changed file would mix two. The
-    paper's numbers and text are not part of the experiment, so a newer copy replaces them."""
-    for name, text in files.items():
-        path = out / name
-        if name == PAPER_FILE:
-            continue
-        if path.is_file() and yaml.safe_load(path.read_text()) != yaml.safe_load(text):
-            raise StudyError(f"{out} holds a study whose {name} differs from this one's: "
-                             "continue it with the same study file, or choose another --out")
+def differing(out: Path, files: dict[str, str]) -> list[str]:
+    """The files ``out`` holds that differ from ``files``. A directory keeps one study:
+    continuing it with a changed file would mix two. The paper's numbers and text are not part
+    of the experiment, so a newer copy replaces them."""
+    return [name for name, text in files.items() if name != PAPER_FILE and (out / name).is_file()
+            and parse_yaml((out / name).read_text()) != parse_yaml(text)]
+
+
+def another_study(out: Path, name: str, advice: str, how: str = "") -> StudyError:
+    """The refusal of a study file that ``out``'s copy does not hold, ``how`` it differs."""
+    return StudyError(f"{out} holds a study whose {name} differs from this one's{how}: {advice}")
