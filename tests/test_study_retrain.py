@@ -186,6 +186,33 @@ def test_a_dry_run_says_what_it_would_retire_and_retires_nothing(finished, recip
     assert snapshot(finished) == before
 
 
+def test_a_methods_overlay_for_one_condition_retrains_only_that_methods_cells(tmp_path):
+    two = {"dqn": {"config": str(ROOT / "configs/dqn-fast.yaml")},
+           "ddqn": {"config": str(ROOT / "configs/ddqn-fast.yaml")}}
+    out = tmp_path / "out"
+    prepare(out, write_study_file(tmp_path / "two.yaml", study_data(methods=["dqn", "ddqn"],
+                                                                       training=two)))
+    everyone = [cell.name for cell in cells(load_resolved(out))]
+    trained_by_hand(out, everyone, 400)
+    gathered(out)
+    overlay = {**two, "dqn": {**two["dqn"], "conditions": {"fail50": PROGRESS}}}
+    recipe = write_study_file(tmp_path / "overlay.yaml", study_data(methods=["dqn", "ddqn"],
+                                                                     training=overlay))
+    prepare_retraining(out, recipe, ["dqn-4r-fail50-*"])  # no other cell trains differently
+    assert sorted(folder.name.rsplit("-", 1)[0] for folder in (out / RETIRED_DIR).iterdir()) == FAILING
+    results = gathered(out)
+    assert {name: results["cells"][name]["run_config"]["algorithm"]["progress_reward_per_m"]
+            for name in everyone} == dict.fromkeys(everyone, 0.0) | dict.fromkeys(FAILING, 20)
+
+
+def test_a_methods_overlay_must_name_a_condition_of_the_study(tmp_path):
+    unknown = {"dqn": {"config": str(ROOT / "configs/dqn-fast.yaml"),
+                       "conditions": {"fail75": PROGRESS}}}
+    with pytest.raises(StudyError, match=r"training\.dqn\.conditions: 'fail75' is not under "
+                                         r"conditions \(allowed: fail50, open\)"):
+        prepare(tmp_path / "out", write_study_file(tmp_path / "bad.yaml",
+                                                   study_data(training=unknown)))
+
 
 def test_a_new_training_config_file_changes_every_cell_of_its_method(monkeypatch, finished, tmp_path):
     config = tmp_path / "dqn-progress.yaml"

@@ -34,6 +34,9 @@ class MethodTraining:
     """Dotted overrides, as `tether run --set` takes them."""
     label: str = ""
     """How the report names this training (e.g. "throughput mode"); default: the file name."""
+    conditions: dict[str, dict[str, Any]] = field(default_factory=dict)
+    """Per condition name, dotted overrides for this method's cells of that condition alone,
+    after the condition's own ``set``: a recipe's overlay where one condition needs it."""
 
 
 @dataclass(frozen=True)
@@ -224,6 +227,10 @@ def _check(study: Study, source: str) -> None:
                              f"(allowed: {', '.join(LEARNING_POLICIES)})")
         if method not in study.training:
             raise StudyError(f"{source}: training.{method}: required for method {method}")
+        for name in study.training[method].conditions:
+            if name not in study.conditions:
+                raise StudyError(f"{source}: training.{method}.conditions: {name!r} is not under "
+                                 f"conditions (allowed: {', '.join(sorted(study.conditions))})")
     for name, experiment in study.experiments.items():
         for kind in experiment.train:
             match = KIND_PATTERN.match(kind)
@@ -266,14 +273,16 @@ def _cell(study: Study, method: str, robots: int, condition_name: str, seed: int
           points: tuple) -> Cell:
     condition: Condition = study.conditions[condition_name]
     name = f"{method}-{robots}r-{condition_name}{suffix}"
-    overrides = {**study.set, **study.training[method].set, **condition.set,
+    training = study.training[method]
+    overrides = {**study.set, **training.set, **condition.set,
+                 **training.conditions.get(condition_name, {}),
                  "name": name, "seed": seed, "progress_bar": False, "message_log": False,
                  "episodes.robots": robots, "episodes.scenario": condition.scenario,
                  "episodes.obstacles": condition.obstacles, "episodes.scenario_params": condition.params,
                  "episodes.failure_max_fraction": condition.failures,
                  "episodes.gate_curriculum.enabled": condition.gate_curriculum}
     return Cell(name=name, method=method, seed=seed, robots=robots, condition=condition_name,
-                settings=condition, training=study.training[method], overrides=overrides, points=points)
+                settings=condition, training=training, overrides=overrides, points=points)
 
 
 def matching(found: list[Cell], patterns: list[str] | None, flag: str = "--only") -> list[Cell]:
