@@ -13,10 +13,10 @@ is the same for every cell, so the groups are computed from the seeds, once per 
 
 from __future__ import annotations
 
-import math
 from functools import lru_cache
 from typing import NamedTuple
 
+import Box2D
 import numpy as np
 
 from learner.seeds import episode_seed
@@ -33,6 +33,8 @@ class Group(NamedTuple):
     words: str
 
 
+_IDENTITY = Box2D.b2Transform()
+_IDENTITY.SetIdentity()
 OPEN, BLOCKED = Group(0, "straight line open"), Group(1, "straight line blocked")
 BY_FAILING = ("with failures: by how many robots the episode draws to fail (each at a tick "
               f"drawn from its first {FAILURE_TICK_END:,})")
@@ -70,50 +72,20 @@ def _failing(layout: Layout) -> Group:
 
 def line_open(layout: Layout, success_radius_m: float) -> bool:
     """The segment from the cylinder's start to the point ``success_radius_m`` short of the goal
-    keeps the cylinder's radius from every box of the layout."""
+    keeps the cylinder's radius from every box of the layout, measured by Box2D's own distance
+    query on the boxes as the simulator builds them (sim_server.world)."""
     start = layout.cylinder_xy
     towards = layout.goal_xy - start
-    length = float(np.hypot(*towards))
-    end = start + towards * max(0.0, 1.0 - success_radius_m / length) if length else start
-    return all(_clearance(start, end, box) >= CYLINDER_RADIUS_M for box in layout.boxes)
+    end = start + towards * (1.0 - success_radius_m / float(np.hypot(*towards)))
+    path = Box2D.b2EdgeShape(vertices=[tuple(start), tuple(end)])
+    return all(_distance(path, Box2D.b2PolygonShape(box=(half_w, half_h, (cx, cy), angle)))
+               >= CYLINDER_RADIUS_M for cx, cy, half_w, half_h, angle in layout.boxes.tolist())
 
 
-def _clearance(start: np.ndarray, end: np.ndarray, box: np.ndarray) -> float:
-    """Distance between segment start–end and a box (cx, cy, half_w, half_h, angle), m."""
-    cx, cy, half_w, half_h, angle = box
-    cos, sin = math.cos(angle), math.sin(angle)
-    turn = np.array([[cos, sin], [-sin, cos]])  # into the box's frame, centred on it
-    a, b = turn @ (start - (cx, cy)), turn @ (end - (cx, cy))
-    half = np.array([half_w, half_h])
-    if _crosses(a, b, half):
-        return 0.0
-    corners = [np.array([x, y]) for x in (-half_w, half_w) for y in (-half_h, half_h)]
-    # apart, a segment and a convex box are nearest at an end of one or a corner of the other
-    return min(_to_box(a, half), _to_box(b, half), *(_to_segment(c, a, b) for c in corners))
-
-
-def _crosses(a: np.ndarray, b: np.ndarray, half: np.ndarray) -> bool:
-    """Whether segment a–b meets the box |x| ≤ half (Liang–Barsky clipping)."""
-    low, high = 0.0, 1.0
-    for axis in (0, 1):
-        step = b[axis] - a[axis]
-        if step == 0.0:
-            if abs(a[axis]) > half[axis]:
-                return False
-            continue
-        enter, leave = sorted(((-half[axis] - a[axis]) / step, (half[axis] - a[axis]) / step))
-        low, high = max(low, enter), min(high, leave)
-    return low <= high
-
-
-def _to_box(p: np.ndarray, half: np.ndarray) -> float:
-    return float(np.hypot(*np.maximum(np.abs(p) - half, 0.0)))
-
-
-def _to_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
-    step = b - a
-    along = float(np.clip((p - a) @ step / (step @ step), 0.0, 1.0)) if step.any() else 0.0
-    return float(np.hypot(*(p - a - along * step)))
+def _distance(a: Box2D.b2Shape, b: Box2D.b2Shape) -> float:
+    """Least distance between two shapes in world coordinates, 0 where they overlap, m."""
+    return Box2D.b2Distance(shapeA=a, shapeB=b, transformA=_IDENTITY, transformB=_IDENTITY,
+                            useRadii=False).distance
 
 
 def tally(groups: tuple[Group, ...], outcomes: str) -> dict[Group, tuple[int, int]]:
