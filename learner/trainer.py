@@ -93,14 +93,15 @@ class TrainingController:
 
     def actions(self, requests: list[ActRequest]) -> list[np.ndarray]:
         space = self.algorithm.space
-        for request in requests:
-            self._store(request.sim, request.step, request.starts)
+        distances = [self._goal_distance(request.step) for request in requests]
+        for request, distance in zip(requests, distances, strict=True):
+            self._store(request.sim, request.step, request.starts, distance)
         explore = functools.partial(self.algorithm.act, explore=True)
         acted = on_acting_rows(requests, explore, space.action_shape, space.action_dtype)
         wheels = []
-        for (sim, step, acting, starts, acting_envs), chosen in zip(requests, acted, strict=True):
-            self._pending[sim] = Pending(starts, step.status, step.obs, chosen, step.alive,
-                                         self._goal_distance(step))
+        for (sim, step, acting, starts, acting_envs), chosen, distance in zip(
+                requests, acted, distances, strict=True):
+            self._pending[sim] = Pending(starts, step.status, step.obs, chosen, step.alive, distance)
             self.env_ticks += acting_envs
             self._update_credit += acting_envs * self.updates_per_env_tick
             wheel = space.to_wheel_deltas(chosen)
@@ -168,7 +169,8 @@ class TrainingController:
         """The cylinders' distances to their goals, where progress is rewarded."""
         return goal_distance(step) if self.algorithm.config.progress_reward_per_m else None
 
-    def _store(self, sim: str, step: Step, starts: np.ndarray) -> None:
+    def _store(self, sim: str, step: Step, starts: np.ndarray,
+               goal_distance: np.ndarray | None) -> None:
         """Store the transitions that end in ``step``: envs that continued from the Step before
         (n-step ones, when ``n_step`` > 1, as they are completed)."""
         pending = self._pending.get(sim)
@@ -185,7 +187,7 @@ class TrainingController:
         if pending.goal_distance is not None:
             rewards = rewards + progress_rewards(
                 self.algorithm.config.progress_reward_per_m, pending.goal_distance[env_of_row],
-                self._goal_distance(step)[env_of_row])
+                goal_distance[env_of_row])
         tick = Transitions(pending.obs[before], pending.actions[before], rewards, step.obs[now],
                            step.terminated[env_of_row], step.truncated[env_of_row])
         if self._n_step is not None:
