@@ -214,3 +214,24 @@ def test_resilience_verdicts_follow_the_data():
     narrowing = [p | {"success_rate": 1.0} if p["method"] == "dqn" else p for p in widening]
     assert _verdict("policy_more_resilient", narrowing) == "contradicts"
     assert _verdict("value_trained_with_failures_better", narrowing) == "contradicts"
+
+
+def test_the_provenance_writes_each_training_commit_once_with_the_cells_it_trained(tmp_path):
+    out = fabricated(tmp_path, {"obstacles": {"train": ["4r-open"], "test": [
+        {"scenario": "cylinders", "obstacles": 2}]}}, {"4r-cyl2": (400, 410, 420)})
+    machine = {"cpu": "a CPU", "cores": 2, "system": "an OS", "gpu": None}
+    for seed, commit in ((0, "a" * 40), (1, "b" * 40), (2, "a" * 40)):
+        trained = cell_dir(out, f"dqn-4r-open-s{seed}") / "trained.json"
+        summary = json.loads(trained.read_text())
+        summary["provenance"] = {"code": {"commit": commit, "dirty": False},
+                                 "versions": {"torch": "2"}, "machine": machine,
+                                 "config_sha256": f"{seed}" * 64}
+        trained.write_text(json.dumps(summary))
+    redraw(out)
+    report = (out / "report.md").read_text()
+    provenance = report.split("## Provenance")[1]
+    assert f"- commit {'a' * 40}; torch 2; a CPU, 2 cores, no GPU: dqn-4r-open-s0, dqn-4r-open-s2" in provenance
+    assert f"- commit {'b' * 40}; torch 2; a CPU, 2 cores, no GPU: dqn-4r-open-s1" in provenance
+    for commit in ("a" * 40, "b" * 40):  # written once, never again per cell
+        assert commit[:10] not in report.replace(commit, "", 1)
+    assert _results(out)["cells"]["dqn-4r-open-s1"]["training"]["provenance"]["config_sha256"] == "1" * 64

@@ -12,6 +12,7 @@ figure of a faster variant passes for the paper's.
 
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import replace
 from functools import lru_cache
@@ -248,14 +249,11 @@ def _with_robots(point: Any, robots: int) -> Any:
 def _cell_table(found: list[Cell], info: dict[str, Any]) -> list[str]:
     lines = ["## Cells", "",
              "| cell | status | training config | episodes | env ticks | training wall | "
-             "selected (validation) | commit | config sha256 |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "selected (validation) |",
+             "|---|---|---|---|---|---|---|"]
     for cell in found:
         entry = info[cell.name]
         done = entry["training"] or {}
-        origin = (done.get("provenance") or {})
-        code = origin.get("code") or {}
-        commit = (code.get("commit") or "?")[:10] + (" (dirty)" if code.get("dirty") else "")
         status = entry["status"]
         if entry["failure"]:
             status = f"failed: {entry['failure']['unit']}: {entry['failure']['error']}"
@@ -266,33 +264,36 @@ def _cell_table(found: list[Cell], info: dict[str, Any]) -> list[str]:
         lines.append(" | ".join([
             f"| {cell.name}", status, entry["training_label"],
             str(done.get("episodes", "")), f"{done['env_ticks']:,}" if done else "",
-            f"{done['wall_s'] / 60:.1f} min" if done else "", selected,
-            commit if done else "", (origin.get("config_sha256") or "")[:12]]) + " |")
+            f"{done['wall_s'] / 60:.1f} min" if done else "", selected]) + " |")
     return lines + [""]
 
 
 def _provenance(results: dict[str, Any]) -> list[str]:
-    seen = []
-    for entry in results["cells"].values():
+    """Where each model came from: one line per code, versions and machine that trained any,
+    naming its cells, so a commit is written once however many cells it trained."""
+    trained_by: dict[str, tuple[dict[str, Any], list[str]]] = {}
+    for name, entry in results["cells"].items():
         origin = (entry["training"] or {}).get("provenance")
         if origin:
             summary = {k: origin[k] for k in ("code", "versions", "machine")}
-            if summary not in seen:
-                seen.append(summary)
+            trained_by.setdefault(json.dumps(summary, sort_keys=True), (summary, []))[1].append(name)
     driver = results["provenance"]
     lines = ["## Provenance", "",
              f"This report: commit {driver['code']['commit']}"
              + (" (uncommitted changes)" if driver["code"]["dirty"] else "")
              + f", on {driver['machine']['cpu']} ({driver['machine']['cores']} cores).", "",
              "The models were trained by:", ""]
-    for origin in seen:
+    for origin, names in trained_by.values():
         versions = ", ".join(f"{k} {v}" for k, v in origin["versions"].items())
         machine = origin["machine"]
         gpu = f", GPU {machine['gpu']}" if machine.get("gpu") else ", no GPU"
         lines.append(f"- commit {origin['code']['commit']}"
                      + (" (uncommitted changes)" if origin["code"]["dirty"] else "")
-                     + f"; {versions}; {machine['cpu']}, {machine['cores']} cores{gpu}")
-    if not seen:
+                     + f"; {versions}; {machine['cpu']}, {machine['cores']} cores{gpu}: "
+                     + ", ".join(names))
+    if not trained_by:
         lines.append("- no model trained yet")
-    return lines + ["", "Each cell's run directory (cells/CELL/run) keeps its provenance.json, "
-                    "config.yaml and episode records; each test point's file its own provenance."]
+    return lines + ["", "results.json keeps each cell's resolved run config and the sha256 of "
+                    "the config it trained with (`cells.CELL.training.provenance`); each cell's "
+                    "run directory (cells/CELL/run) its provenance.json, config.yaml and episode "
+                    "records; each test point's file its own provenance."]
