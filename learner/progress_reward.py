@@ -2,8 +2,8 @@
 
 The paper's reward says which way the cylinder moves, not how fast: its direction term is the
 same at any speed, and with a horizon of about 100 ticks (γ 0.99) an episode's earlier end is
-out of sight, so a value cannot tell a crawl from a fast carry (docs/training.md, What a failing
-snapshot does). Adding c·(d − d′) to every tick's reward, d and d′ the cylinder's distance to
+out of sight, so a value cannot tell a crawl from a fast carry (docs/notes/fast-recipes.md, What a
+failing snapshot does). Adding c·(d − d′) to every tick's reward, d and d′ the cylinder's distance to
 the goal before and after it, makes the near future of a fast carry worth more than a crawl's.
 
 It changes what is learned, as γ 0.99 does, and on purpose: the potential-based form
