@@ -82,8 +82,9 @@ def _processes_only_where_marked(request: pytest.FixtureRequest, monkeypatch: py
     monkeypatch.setattr(os, "fork", refuse)
 
 
-def tether(*args: str, timeout: float = 120.0, check: bool = True) -> subprocess.CompletedProcess:
-    """Run the real `tether` command line in a child process."""
+def tether(*args: str, timeout: float = 300.0, check: bool = True) -> subprocess.CompletedProcess:
+    """Run the real `tether` command line in a child process; the timeout only ends a hang, so
+    it leaves room for a machine whose cores are busy with other work."""
     result = subprocess.run(
         [sys.executable, "-m", "tether", *args],
         cwd=ROOT,

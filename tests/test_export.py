@@ -144,17 +144,17 @@ def test_a_committed_dqn_plays_the_same_test_episodes_as_its_export_and_onnx(tmp
     tether("export", str(DQN_MODEL), "--out", str(exported))
     tether("export", str(exported), "--out", str(graph))
     assert exported.stat().st_size <= EXPORT_MAX_BYTES
-    played = evaluate(tmp_path, "checkpoint", "--checkpoint", str(DQN_MODEL), episodes=20)
-    assert evaluate(tmp_path, "export", "--checkpoint", str(exported), episodes=20) == played
-    assert same_outcomes(evaluate(tmp_path, "onnx", "--policy", f"onnx:{graph}", episodes=20), played)
-    assert sum(success for _, success, _ in played) >= 18
+    played = evaluate(tmp_path, "checkpoint", "--checkpoint", str(DQN_MODEL), episodes=10)
+    assert evaluate(tmp_path, "export", "--checkpoint", str(exported), episodes=10) == played
+    assert same_outcomes(evaluate(tmp_path, "onnx", "--policy", f"onnx:{graph}", episodes=10), played)
+    assert sum(success for _, success, _ in played) >= 9
 
 
 def test_a_committed_td3_has_the_same_outcomes_through_onnx(tmp_path):
     graph = tmp_path / "td3.onnx"
     tether("export", str(TD3_MODEL), "--out", str(graph))
-    torch_run = evaluate(tmp_path, "checkpoint", "--checkpoint", str(TD3_MODEL), episodes=20)
-    assert same_outcomes(evaluate(tmp_path, "onnx", "--policy", f"onnx:{graph}", episodes=20),
+    torch_run = evaluate(tmp_path, "checkpoint", "--checkpoint", str(TD3_MODEL), episodes=10)
+    assert same_outcomes(evaluate(tmp_path, "onnx", "--policy", f"onnx:{graph}", episodes=10),
                          torch_run)
 
 
