@@ -136,6 +136,10 @@ class StopWhen:
     """Validate a checkpoint only when at least this share, in [0, 1], of the training episodes
     since the one before succeeded; a validation costs seconds, and an early checkpoint that
     the exploring policy rarely succeeds with rarely validates. 0 validates every one."""
+    validation_mean_ticks: int | None = None
+    """Also require the validation episodes to last at most this many ticks on average: a team
+    that reaches the success rate by a slow carry fails where it has less time (more robots
+    failing, obstacles), so training goes on until it is fast too. None: success alone."""
 
     def __post_init__(self) -> None:
         for key in ("validation_success", "training_success"):
@@ -143,6 +147,9 @@ class StopWhen:
                 raise ValueError(f"{key} must be in [0, 1] (a success rate), got {getattr(self, key)}")
         if self.validation_episodes < 1:
             raise ValueError(f"validation_episodes must be >= 1, got {self.validation_episodes}")
+        if self.validation_mean_ticks is not None and self.validation_mean_ticks < 1:
+            raise ValueError(f"validation_mean_ticks must be >= 1 (ticks) or null, got "
+                             f"{self.validation_mean_ticks}")
 
 
 @dataclass(frozen=True)

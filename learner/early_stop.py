@@ -1,12 +1,13 @@
 """Early stop: validate each checkpoint as it is written, and end the run at the target.
 
 A checkpoint is validated greedily on the validation seeds by the ``validate`` that whoever
-starts the learner hands in (`tether learn` hands `tether.evaluate.early_stop_rate`, the code
+starts the learner hands in (`tether learn` hands `tether.evaluate.early_stop_validation`, the code
 `tether select` uses: a separate evaluation with its own learner and simulator processes and
 its own seeds), so the learner knows nothing of how evaluations are launched. The learner waits
 meanwhile, so the training run's own draws are untouched and a run stops at the same checkpoint
 every time its training is the same. Once a checkpoint reaches
-``training.stop_when.validation_success`` the director stops: the episodes in flight are
+``training.stop_when.validation_success`` (and, where it is set, carries within
+``validation_mean_ticks``) the director stops: the episodes in flight are
 dropped, the simulators are told Goodbye, and the run ends with that checkpoint's resume point
 as its last (docs/training.md, Stopping early).
 """
@@ -21,8 +22,9 @@ from learner.config import ExperimentConfig
 from learner.director import Director
 from learner.records import EventWriter, read_records
 
-Validator = Callable[[Path, ExperimentConfig, int], float]
-"""(checkpoint, the config it was trained with, validation episodes) -> greedy success rate."""
+Validator = Callable[[Path, ExperimentConfig, int], dict[str, float]]
+"""(checkpoint, the config it was trained with, validation episodes) -> its greedy validation's
+``success_rate`` and ``mean_ticks``."""
 
 
 class EarlyStop:
@@ -46,16 +48,19 @@ class EarlyStop:
         if training < self.rule.training_success:
             return
         began = time.monotonic()
-        rate = self.validate(model, self.config, self.rule.validation_episodes)
+        validation = self.validate(model, self.config, self.rule.validation_episodes)
+        rate, mean_ticks = validation["success_rate"], validation["mean_ticks"]
         episodes = self.director.finished
         self.events.write("validated", episodes=episodes, model=model.name, success_rate=rate,
-                          validation_episodes=self.rule.validation_episodes,
+                          mean_ticks=mean_ticks, validation_episodes=self.rule.validation_episodes,
                           training_success=training, seconds=round(time.monotonic() - began, 1))
         print(f"learner: {model.name} validated at {rate:.0%} on "
-              f"{self.rule.validation_episodes} episodes", flush=True)
-        if rate >= self.rule.validation_success:
+              f"{self.rule.validation_episodes} episodes, {mean_ticks:,.0f} ticks each", flush=True)
+        limit = self.rule.validation_mean_ticks
+        if rate >= self.rule.validation_success and (limit is None or mean_ticks <= limit):
             self.director.stop()
             self.events.write("stopped_early", episodes=episodes, model=model.name,
-                              success_rate=rate, target=self.rule.validation_success)
+                              success_rate=rate, mean_ticks=mean_ticks,
+                              target=self.rule.validation_success)
             print(f"learner: stopping early, {model.name} reached the target "
                   f"{self.rule.validation_success:.0%}", flush=True)

@@ -30,6 +30,7 @@ def test_a_reachable_target_stops_at_the_first_checkpoint(tmp_path):
     stopped = [e for e in events if e["event"] == "stopped_early"]
     assert [(e["episodes"], e["model"]) for e in validated] == [(2, "episode-00002.pt")]
     assert validated[0]["validation_episodes"] == 2 and validated[0]["seconds"] > 0
+    assert 0 < validated[0]["mean_ticks"] <= 60  # world.max_ticks
     assert [(e["episodes"], e["model"]) for e in stopped] == [(2, "episode-00002.pt")]
     # Nothing after the stop: no more records, checkpoints or resume points.
     assert len(read_records(run_dir)) == 2
@@ -59,9 +60,9 @@ def test_validating_leaves_the_training_bit_for_bit_as_without(tmp_path):
                            for name in ("plain", "validated")))
 
 
-def _early_stop(tmp_path, successes: list[bool], rate: float, **rule):
+def _early_stop(tmp_path, successes: list[bool], rate: float, mean_ticks: float = 1000.0, **rule):
     """An EarlyStop over a run directory holding these training records, whose validation
-    (faked: no processes) answers ``rate``."""
+    (faked: no processes) answers ``rate`` and ``mean_ticks``."""
     run_dir = tmp_path / "run"
     run_dir.mkdir()
     (run_dir / "episodes.jsonl").write_text(
@@ -73,7 +74,8 @@ def _early_stop(tmp_path, successes: list[bool], rate: float, **rule):
     calls = []
     events = EventWriter(run_dir)
     stop = EarlyStop(config, run_dir, director, events,
-                     validate=lambda *args: calls.append(args) or rate)
+                     validate=lambda *args: calls.append(args) or {"success_rate": rate,
+                                                                 "mean_ticks": mean_ticks})
     return stop, director, calls, events
 
 
@@ -100,12 +102,34 @@ def test_a_checkpoint_below_the_target_trains_on(tmp_path):
         "validated", 0.85, 4)
 
 
+def test_a_checkpoint_at_the_target_but_slower_than_the_ticks_limit_trains_on(tmp_path):
+    stop, director, calls, events = _early_stop(tmp_path, [True] * 4, rate=1.0, mean_ticks=2400.0,
+                                                validation_success=0.9, validation_mean_ticks=2000)
+    stop.checkpoint_written(tmp_path / "run" / "episode-00004.pt", since=4)
+    assert len(calls) == 1 and not director.stopped
+    events.close()
+    [validated] = read_events(tmp_path / "run")
+    assert (validated["success_rate"], validated["mean_ticks"]) == (1.0, 2400.0)
+
+
+def test_a_checkpoint_at_the_target_and_within_the_ticks_limit_stops(tmp_path):
+    stop, director, _, events = _early_stop(tmp_path, [True] * 4, rate=1.0, mean_ticks=2000.0,
+                                            validation_success=0.9, validation_mean_ticks=2000)
+    stop.checkpoint_written(tmp_path / "run" / "episode-00004.pt", since=4)
+    assert director.stopped
+    events.close()
+    stopped = [e for e in read_events(tmp_path / "run") if e["event"] == "stopped_early"]
+    assert [(e["model"], e["mean_ticks"]) for e in stopped] == [("episode-00004.pt", 2000.0)]
+
+
 @pytest.mark.parametrize(("value", "words"), [
     ("{validation_sucess: 0.9}", "training.stop_when.validation_sucess: unknown key (allowed: "
-                                 "training_success, validation_episodes, validation_success)"),
+                                 "training_success, validation_episodes, validation_mean_ticks, "
+                                 "validation_success)"),
     ("{validation_episodes: 5}", "training.stop_when.validation_success: required key is missing"),
     ("{validation_success: 90}", "validation_success must be in [0, 1]"),
     ("{validation_success: 0.9, validation_episodes: 0}", "validation_episodes must be >= 1"),
+    ("{validation_success: 0.9, validation_mean_ticks: 0}", "validation_mean_ticks must be >= 1"),
 ])
 def test_a_bad_stop_when_is_refused_in_one_line(tmp_path, value, words):
     result = tether("run", "--config", "configs/dqn.yaml", "--run-dir", str(tmp_path / "run"),

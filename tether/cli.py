@@ -316,11 +316,11 @@ def _check_new_run_dir(run_dir: Path, hint: str = "", option: str = "--run-dir")
 def _cmd_learn(args: argparse.Namespace) -> int:
     from learner.checkpoint import CheckpointError
     from learner.run import learn
-    from tether.evaluate import early_stop_rate
+    from tether.evaluate import early_stop_validation
 
     config, run_dir = _load(args)
     try:
-        summary = learn(config, run_dir, resume=bool(args.resume), validate=early_stop_rate)
+        summary = learn(config, run_dir, resume=bool(args.resume), validate=early_stop_validation)
     except CheckpointError as err:
         print(f"tether learn: {err}", file=sys.stderr)
         _record_failure(run_dir, err)

@@ -132,10 +132,12 @@ def validate(checkpoint: Path, trained: ExperimentConfig, episodes: int,
                                "validation", **settings)
 
 
-def early_stop_rate(checkpoint: Path, trained: ExperimentConfig, episodes: int) -> float:
-    """The validation success rate of ``checkpoint``, for the early stop of the run that trains
-    it (learner.early_stop): `tether learn` hands it to the learner."""
-    return validate(checkpoint, trained, episodes, **{"sims.processes": EARLY_STOP_SIMS})["success_rate"]
+def early_stop_validation(checkpoint: Path, trained: ExperimentConfig,
+                          episodes: int) -> dict[str, float]:
+    """The validation success rate and mean ticks of ``checkpoint``, for the early stop of the
+    run that trains it (learner.early_stop): `tether learn` hands it to the learner."""
+    summary = validate(checkpoint, trained, episodes, **{"sims.processes": EARLY_STOP_SIMS})
+    return {key: summary[key] for key in ("success_rate", "mean_ticks")}
 
 
 def trained_episodes(trained: ExperimentConfig) -> dict[str, Any]:
