@@ -67,6 +67,10 @@ class OffPolicySettings:
     """Added to every learned reward for each metre the cylinder came nearer the goal over the
     tick (learner.progress_reward): the paper's reward values the direction of a move, not its
     speed; 0 learns from the paper's reward alone."""
+    progress_around_walls: bool = False
+    """Measure that progress along the shortest way around the walls (the boxes of a gate)
+    rather than the straight line (learner.path_distance), so that a detour to the opening is
+    progress too."""
     n_step: int = 1
     """Ticks of real reward in every learning target before it bootstraps, then with γⁿ
     (learner.n_step); 1 is the one-tick target of the paper."""
@@ -82,6 +86,9 @@ class OffPolicySettings:
         if self.progress_reward_per_m < 0.0:
             raise ValueError("progress_reward_per_m must be 0 (off) or more, "
                              f"got {self.progress_reward_per_m}")
+        if self.progress_around_walls and not self.progress_reward_per_m:
+            raise ValueError("progress_around_walls measures the progress reward: it needs "
+                             "progress_reward_per_m > 0")
         if self.n_step < 1:
             raise ValueError(f"n_step must be at least 1 (one tick), got {self.n_step}")
         if self.greedy_ensemble < 1:

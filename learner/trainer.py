@@ -20,11 +20,13 @@ from learner.checkpoint import load_checkpoint, save_checkpoint
 from learner.controller import ActRequest, on_acting_rows, status_mask
 from learner.export import algorithm_of, is_export, load_export
 from learner.n_step import NStepReturns, Transitions
+from learner.path_distance import PathDistance
 from learner.progress_reward import goal_distance, progress_rewards
 from learner.provenance import provenance
 from learner.records import EpisodeRecord
 from learner.replay import ReplayBuffer
 from protocol.messages import EnvStatus, Step
+from protocol.world import CYLINDER_RADIUS_M
 
 CONTINUING = status_mask(EnvStatus.RUNNING, EnvStatus.DONE)
 """Envs whose Step ends a transition that began on the Step before."""
@@ -85,6 +87,7 @@ class TrainingController:
         self.episodes = 0
         self.env_ticks = 0
         self._pending: dict[str, Pending] = {}
+        self._paths: dict[str, dict[int, PathDistance]] = {}  # sim -> env -> its episode's walls
         settings = algorithm.config
         self._n_step = (NStepReturns(settings.n_step, settings.gamma, settings.terminal_on_timeout)
                         if settings.n_step > 1 else None)
@@ -93,7 +96,7 @@ class TrainingController:
 
     def actions(self, requests: list[ActRequest]) -> list[np.ndarray]:
         space = self.algorithm.space
-        distances = [self._goal_distance(request.step) for request in requests]
+        distances = [self._goal_distance(request.sim, request.step) for request in requests]
         for request, distance in zip(requests, distances, strict=True):
             self._store(request.sim, request.step, request.starts, distance)
         explore = functools.partial(self.algorithm.act, explore=True)
@@ -129,6 +132,7 @@ class TrainingController:
 
     def forget(self, sim: str) -> None:
         self._pending.pop(sim, None)  # a half-written transition is never stored
+        self._paths.pop(sim, None)
         if self._n_step is not None:
             self._n_step.forget(sim)
 
@@ -165,9 +169,25 @@ class TrainingController:
         self._update_credit = float(state["update_credit"])
         self._losses.total, self._losses.count = float(state["losses"][0]), int(state["losses"][1])
 
-    def _goal_distance(self, step: Step) -> np.ndarray | None:
-        """The cylinders' distances to their goals, where progress is rewarded."""
-        return goal_distance(step) if self.algorithm.config.progress_reward_per_m else None
+    def _goal_distance(self, sim: str, step: Step) -> np.ndarray | None:
+        """The cylinders' distances to their goals, where progress is rewarded: straight, or
+        around the walls of each env's episode (listed on its FIRST Step)."""
+        settings = self.algorithm.config
+        if not settings.progress_reward_per_m:
+            return None
+        distance = goal_distance(step)
+        if not settings.progress_around_walls:
+            return distance
+        paths = self._paths.setdefault(sim, {})
+        ends = np.cumsum(step.wall_counts)
+        for env in np.flatnonzero(step.status == EnvStatus.FIRST):
+            walls = step.walls[ends[env] - step.wall_counts[env]:ends[env]]
+            paths[int(env)] = PathDistance(walls, step.goal[env], CYLINDER_RADIUS_M)
+        for env in np.flatnonzero(step.status != EnvStatus.IDLE):
+            path = paths.get(int(env))  # none for an episode begun before this learner started
+            if path is not None:
+                distance[env] = path(step.cylinder[env, :2])
+        return distance
 
     def _store(self, sim: str, step: Step, starts: np.ndarray,
                goal_distance: np.ndarray | None) -> None:

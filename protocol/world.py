@@ -30,6 +30,9 @@ robots fit around the cylinder."""
 MAX_ATTACHED_ROBOTS = int(math.pi / math.asin(ROBOT_RADIUS_M / ATTACH_RADIUS_M))
 """Most robots that fit side by side on the 0.6 m attachment circle without overlapping (22).
 The simulator refuses an episode with more; the learner's config refuses them when loaded."""
+CYLINDER_RADIUS_M = 0.5
+"""Radius of the object to carry, m (docs/task.md, The world): how near a wall its centre can
+come, which the learner's path distance around walls needs (learner/path_distance.py)."""
 WHEEL_SPEED_MAX_CM_S = 10.0
 """The wheels' speed limit, cm/s (docs/task.md, Robots): an observed wheel speed is never beyond it."""
 

@@ -32,6 +32,7 @@ import math
 
 from protocol.world import (  # noqa: F401 (re-exported)
     ATTACH_RADIUS_M,
+    CYLINDER_RADIUS_M,
     MAX_ATTACHED_ROBOTS,
     ROBOT_RADIUS_M,
     WHEEL_SPEED_MAX_CM_S,
@@ -61,8 +62,6 @@ Inside the border is what the start region implies: its margin 0.885 m = wall 0.
 0.6 + robot 0.085 + 0.1 clearance."""
 
 # --- the carried cylinder ---------------------------------------------------------------------
-CYLINDER_RADIUS_M = 0.5
-"""Radius of the object to carry, m (docs/task.md, The world)."""
 CYLINDER_MASS_KG = 100.0
 """Mass of the object to carry, kg (docs/task.md, The world)."""
 CYLINDER_FRICTION_FORCE_N = 12.0
