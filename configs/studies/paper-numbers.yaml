@@ -71,6 +71,11 @@ setting:
     paper: γ 0.99997
     keys: [algorithm.gamma, algorithm.n_step, algorithm.reward_scale]
     paper_value: {algorithm.gamma: 0.99997}
+  - topic: reward
+    paper: per robot and tick, −2 + cos(angle between the cylinder-to-goal vector and the cylinder's move) − mean of the 24 proximity readings
+    keys: [algorithm.progress_reward_per_m, algorithm.progress_around_walls]
+    paper_value: {algorithm.progress_reward_per_m: 0.0, algorithm.progress_around_walls: false}
+    note: "above 0, the learner adds that much per metre the cylinder came nearer the goal to every reward it learns from (the recorded returns stay the paper's)"
   - topic: replay memory and batch
     paper: replay memory 1,000,000, batch 100
     keys: [algorithm.replay_capacity, algorithm.batch_size]
