@@ -32,47 +32,49 @@ def _corners(boxes: np.ndarray, grow: float) -> np.ndarray:
                      cy[:, None] + sin * local_x + cos * local_y], axis=-1).reshape(-1, 2)
 
 
-def blocked(starts: np.ndarray, ends: np.ndarray, boxes: np.ndarray, grow: float) -> np.ndarray:
-    """(S,) whether the segment from starts[s] to ends[s] (each (S, 2)) crosses the inside of
-    a box grown by ``grow``; a box the segment starts inside does not block it (the cylinder
-    touching a wall is inside its grown box)."""
-    if len(boxes) == 0:
-        return np.zeros(len(starts), bool)
-    cx, cy, hw, hh, angle = (column[None, :] for column in boxes.T.astype(np.float64))
-    cos, sin = np.cos(angle), np.sin(angle)
+class GrownBoxes:
+    """Boxes (cx, cy, half_w, half_h, angle) grown by ``grow``, each in its own frame once, so
+    that asking which segments cross them is a few array operations."""
 
-    def local(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        dx, dy = points[:, :1] - cx, points[:, 1:] - cy
-        return cos * dx + sin * dy, -sin * dx + cos * dy
+    def __init__(self, boxes: np.ndarray, grow: float) -> None:
+        cx, cy, hw, hh, angle = (column[None, :] for column in boxes.T.astype(np.float64))
+        self.centre, self.half = (cx, cy), (hw + grow, hh + grow)
+        self.cos, self.sin = np.cos(angle), np.sin(angle)
 
-    (x0, y0), (x1, y1) = local(starts), local(ends)
-    half = (hw + grow, hh + grow)
-    enter, leave = np.zeros_like(x0), np.ones_like(x0)
-    for start, end, limit in ((x0, x1, half[0]), (y0, y1, half[1])):
-        step = end - start
-        within = np.abs(start) < limit
+    def _local(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(S, W) each point's x and y in each box's frame."""
+        dx, dy = points[:, :1] - self.centre[0], points[:, 1:] - self.centre[1]
+        return self.cos * dx + self.sin * dy, -self.sin * dx + self.cos * dy
+
+    def crossed(self, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+        """(S,) whether the segment from starts[s] to ends[s] (each (S, 2)) crosses the inside
+        of a box; a box the segment starts inside does not block it (a cylinder touching a wall
+        is inside its grown box). A segment parallel to a slab divides by zero: the infinities
+        say inside it all along or never, as in the simulator's ray test."""
+        (x0, y0), (x1, y1) = self._local(starts), self._local(ends)
+        enter, leave = np.zeros_like(x0), np.ones_like(x0)
         with np.errstate(divide="ignore", invalid="ignore"):
-            near, far = (-limit - start) / step, (limit - start) / step
-        flat = step == 0.0  # parallel to this slab: inside it all along, or never
-        enter = np.maximum(enter, np.where(flat, np.where(within, -np.inf, np.inf),
-                                           np.minimum(near, far)))
-        leave = np.minimum(leave, np.where(flat, np.inf, np.maximum(near, far)))
-    inside = (np.abs(x0) < half[0]) & (np.abs(y0) < half[1])
-    return ((enter < leave) & ~inside).any(axis=1)
+            for start, end, half in ((x0, x1, self.half[0]), (y0, y1, self.half[1])):
+                low, high = (-half - start) / (end - start), (half - start) / (end - start)
+                enter = np.maximum(enter, np.minimum(low, high))
+                leave = np.minimum(leave, np.maximum(low, high))
+        inside = (np.abs(x0) < self.half[0]) & (np.abs(y0) < self.half[1])
+        return ((enter < leave) & ~inside).any(axis=1)
 
 
 class PathDistance:
     """One episode's walls and goal: the shortest distance to the goal from any point."""
 
     def __init__(self, boxes: np.ndarray, goal: np.ndarray, grow: float) -> None:
-        self.boxes = np.asarray(boxes, np.float64).reshape(-1, 5)
+        boxes = np.asarray(boxes, np.float64).reshape(-1, 5)
         self.goal = np.asarray(goal, np.float64)
-        self.grow = grow - CLEARANCE_M
-        self.corners = _corners(self.boxes, grow + CLEARANCE_M)
+        self.walls = GrownBoxes(boxes, grow - CLEARANCE_M)
+        self.corners = _corners(boxes, grow + CLEARANCE_M)
+        self.targets = np.vstack([self.goal[None, :], self.corners])
         nodes = np.vstack([self.corners, self.goal[None, :]])
         count = len(nodes)
         i, j = np.triu_indices(count, k=1)
-        seen = ~blocked(nodes[i], nodes[j], self.boxes, self.grow)
+        seen = ~self.walls.crossed(nodes[i], nodes[j])
         hops = np.full((count, count), np.inf)
         np.fill_diagonal(hops, 0.0)
         lengths = np.hypot(*(nodes[i] - nodes[j]).T)
@@ -86,8 +88,7 @@ class PathDistance:
         the walls leave no way at all (a goal inside a grown box)."""
         point = np.asarray(point, np.float64)
         straight = float(np.hypot(*(self.goal - point)))
-        targets = np.vstack([self.goal[None, :], self.corners])
-        seen = ~blocked(np.broadcast_to(point, targets.shape), targets, self.boxes, self.grow)
+        seen = ~self.walls.crossed(np.broadcast_to(point, self.targets.shape), self.targets)
         if seen[0]:
             return straight
         via = np.hypot(*(self.corners - point).T) + self.corner_to_goal

@@ -179,10 +179,12 @@ class TrainingController:
         if not settings.progress_around_walls:
             return distance
         paths = self._paths.setdefault(sim, {})
-        ends = np.cumsum(step.wall_counts)
-        for env in np.flatnonzero(step.status == EnvStatus.FIRST):
-            walls = step.walls[ends[env] - step.wall_counts[env]:ends[env]]
-            paths[int(env)] = PathDistance(walls, step.goal[env], CYLINDER_RADIUS_M)
+        first = np.flatnonzero(step.status == EnvStatus.FIRST)
+        if len(first):  # walls are listed on FIRST Steps only
+            ends = np.cumsum(step.wall_counts)
+            for env in first:
+                walls = step.walls[ends[env] - step.wall_counts[env]:ends[env]]
+                paths[int(env)] = PathDistance(walls, step.goal[env], CYLINDER_RADIUS_M)
         for env in np.flatnonzero(step.status != EnvStatus.IDLE):
             path = paths.get(int(env))  # none for an episode begun before this learner started
             if path is not None:
