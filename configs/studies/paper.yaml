@@ -7,9 +7,15 @@
 name: paper
 methods: [dqn, ddqn, ddpg, td3]
 seeds: [0, 1, 2]
+# With failures, the value-based methods learn from the progress reward too (20 per metre the
+# cylinder comes nearer the goal): DQN so trained reached its early stop at 50 % failures on
+# three of three training seeds, where the plain reward did not in 300 episodes
+# (docs/training.md, Overlays per condition).
 training:
-  dqn:  {config: configs/dqn-fast.yaml,  set: {episodes.count: 300}}
-  ddqn: {config: configs/ddqn-fast.yaml, set: {episodes.count: 300}}
+  dqn:  {config: configs/dqn-fast.yaml,  set: {episodes.count: 300},
+         conditions: {fail50: {algorithm.progress_reward_per_m: 20}}}
+  ddqn: {config: configs/ddqn-fast.yaml, set: {episodes.count: 300},
+         conditions: {fail50: {algorithm.progress_reward_per_m: 20}}}
   ddpg: {config: configs/ddpg-fast.yaml, set: {episodes.count: 300}}
   td3:  {config: configs/td3-fast.yaml,  set: {episodes.count: 300}}
 conditions:
