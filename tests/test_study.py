@@ -59,13 +59,13 @@ def test_shared_cells_and_points_are_trained_and_tested_once():
         "dqn-4r-gate-s0", *(f"ddqn-{k}-s0" for k in PAPER_KINDS), "ddpg-4r-gate-s0", "td3-4r-gate-s0"]
 
 
-def test_a_training_unit_reserves_its_processes_and_a_test_one_cpu():
-    """A test's learner and simulator take strict turns, so two tests share a 2-core machine."""
+def test_a_training_unit_reserves_a_cpu_per_simulator_and_a_test_one_cpu():
+    """A learner and its simulator take turns, so two units share a 2-core machine."""
     study, _ = load_study(ROOT / "configs/studies/paper.yaml")
     cell = next(c for c in cells(study) if c.name == "td3-4r-open-s0")
     two_sims = cell.overrides | {"sims.processes": 2}
-    assert reserved_cpus(ROOT, Unit(cell)) == 2  # the learner and its one simulator
-    assert reserved_cpus(ROOT, Unit(replace(cell, overrides=two_sims))) == 3
+    assert reserved_cpus(ROOT, Unit(cell)) == 1  # the learner and its one simulator
+    assert reserved_cpus(ROOT, Unit(replace(cell, overrides=two_sims))) == 2
     assert {reserved_cpus(ROOT, Unit(cell, point)) for point, _, _ in cell.points} == {1}
 
 

@@ -101,10 +101,11 @@ def measured_scale(out: Path, root: Path, study: Study, found: list[Cell]) -> di
 
 
 def unit_cpus(root: Path, cell: Cell, point: TestPoint | None) -> int:
-    """The CPUs a unit reserves: for training one for the learner and one for each simulator
-    (the learner updates while they step); one for a test, whose learner and simulator take
-    strict turns."""
-    return 1 if point is not None else 1 + cell_config(root, cell).sims.processes
+    """The CPUs a unit reserves: one for a test, whose learner and simulator take strict turns;
+    for training one per simulator, since a learner and its simulator mostly take turns too
+    (docs/study.md, The engine), so that a 2-core machine trains two cells at once, or trains
+    one and tests another, instead of leaving a core idle."""
+    return 1 if point is not None else cell_config(root, cell).sims.processes
 
 
 @dataclass(frozen=True)
