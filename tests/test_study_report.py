@@ -10,7 +10,7 @@ import pytest
 import yaml
 
 from tests.conftest import ROOT
-from tether.study import caveats, findings, paper_diff
+from tether.study import caveats, findings, holding, paper_diff
 from tether.study.command import redraw
 from tether.study.results import cell_dir, model_path, wilson_interval, write_json
 from tether.study.spec import cells
@@ -20,6 +20,9 @@ from tether.study.store import paper_numbers, prepare
 pytest.importorskip("scipy")
 
 PAPER_FILE = ROOT / "configs/studies/paper-numbers.yaml"
+LEARNED_THEN_LOST = {100: 12, 20: 0, 40: 19, 60: 10, 80: 20}
+"""Seed 0's validated checkpoints (episode: successes of 20), out of order as nothing promises
+it: 90 % first at episode 40, then one of the three later ones there."""
 COUNTS = {  # successes of 500 per seed; the paper: 64.4 % at 4r-cyl2, 48.8 % at 4r-cyl4
     "4r-cyl2": (450, 460, 470),  # above the paper
     "4r-cyl4": (100, 150, 230),  # below it, and the seeds 26 points apart
@@ -35,6 +38,10 @@ def study_dir(tmp_path_factory) -> Path:
     records.parent.mkdir(parents=True)
     records.write_text("".join(json.dumps({"episode": e, "success": False, "return_mean": -9.0}) + "\n"
                                for e in range(300)))
+    write_json(cell_dir(out, "dqn-4r-open-s0") / "run" / "selection.json", {"tried": [
+        {"checkpoint": f"episode-{episode:05d}.pt", "episodes": 20, "successes": successes,
+         "success_rate": successes / 20, "mean_ticks": 2000.0}
+        for episode, successes in LEARNED_THEN_LOST.items()]})
     redraw(out)
     return out
 
@@ -123,10 +130,12 @@ def test_results_json_names_each_cells_real_training_config(study_dir):
 def test_caveats_fire_on_what_they_name_and_only_there(study_dir):
     results = _results(study_dir)
     noted = caveats.caveats(results)
-    assert len(noted) == 3, noted
-    assert "`dqn-4r-open-s1`: its selected checkpoint (episode-00100.pt) validated at 85.0 %" in noted[0]
-    assert "`dqn-4r-open-s2`: not one of its 300 training episodes succeeded" in noted[1]
-    assert "at 4r-cyl4: its seeds disagree by 26.0 points" in noted[2]
+    assert len(noted) == 4, noted
+    assert noted[0].startswith("`dqn-4r-open-s0`: after episode-00040.pt first validated at 90 %, "
+                               "1 of the 3 later checkpoints validated held there")
+    assert "`dqn-4r-open-s1`: its selected checkpoint (episode-00100.pt) validated at 85.0 %" in noted[1]
+    assert "`dqn-4r-open-s2`: not one of its 300 training episodes succeeded" in noted[2]
+    assert "at 4r-cyl4: its seeds disagree by 26.0 points" in noted[3]
     report = (study_dir / "report.md").read_text()
     assert all(f"- {line}" in report for line in noted)
     validated = {"episodes": 20, "successes": 18, "success_rate": 0.9}
@@ -135,6 +144,29 @@ def test_caveats_fire_on_what_they_name_and_only_there(study_dir):
             "points": [{"method": "dqn", "kind": "4r-open", "point": "4r-open", "seed_spread": 0.2,
                         "seeds": [{"seed": 0, "success_rate": 0.5}, {"seed": 1, "success_rate": 0.7}]}]}
     assert caveats.caveats(calm) == []
+
+
+def test_the_cells_table_shows_what_each_cell_kept_of_what_it_learned(study_dir):
+    kept = _results(study_dir)["cells"]["dqn-4r-open-s0"]["training"]["validations"]
+    assert [v["checkpoint"] for v in kept] == [f"episode-{e:05d}.pt" for e in (20, 40, 60, 80, 100)]
+    report = (study_dir / "report.md").read_text()
+    assert "| held at 90 % |" in report
+    assert "| episode-00100.pt (20/20) | from episode-00040.pt: 1 of 3 |" in report
+    assert "| episode-00100.pt (17/20) |  |" in report  # no validations recorded
+
+
+@pytest.mark.parametrize(("tried", "expected"), [
+    ({10: 0, 20: 17}, None),  # never at 90 %
+    ({10: 0, 20: 18}, "from episode-00020.pt: none later"),  # stopped early there
+    ({**{e: 19 for e in range(10, 110, 10)}, 110: 17}, "from episode-00010.pt: 9 of 10"),
+])
+def test_holding_counts_the_checkpoints_after_the_first_at_the_target(tried, expected):
+    training = {"validations": holding.validations(
+        [{"checkpoint": f"episode-{e:05d}.pt", "episodes": 20, "successes": n} for e, n in tried.items()])}
+    kept = holding.held(training)
+    assert (holding.words(kept) or None) == expected
+    if kept is not None:
+        assert kept.holds  # 9 of 10 is the least that holds
 
 
 def test_every_line_of_the_differences_traces_to_a_config_key_and_the_papers_text(study_dir):

@@ -1,11 +1,14 @@
 """The report's caveats, drawn from the results alone so that none is forgotten: a model whose
-selected checkpoint validated below 90 %, a cell that never once succeeded in training, and a
-test point whose seeds disagree by more than 20 points (one seed would have told another story).
+selected checkpoint validated below 90 %, a cell that never once succeeded in training, a cell
+whose checkpoints did not keep the 90 % one of them reached (tether.study.holding), and a test
+point whose seeds disagree by more than 20 points (one seed would have told another story).
 """
 
 from __future__ import annotations
 
 from typing import Any
+
+from tether.study import holding
 
 LOW_VALIDATION = 0.9
 """A selected checkpoint validating below this is a weak choice of model."""
@@ -27,6 +30,11 @@ def caveats(results: dict[str, Any]) -> list[str]:
         if training.get("successful_episodes") == 0:
             lines.append(f"`{name}`: not one of its {training['episodes']} training episodes "
                          "succeeded.")
+        kept = holding.held(training)
+        if kept is not None and not kept.holds:
+            lines.append(f"`{name}`: after {kept.first} first validated at "
+                         f"{holding.TARGET * 100:g} %, {kept.kept} of the {kept.later} later "
+                         "checkpoints validated held there: it lost what it had learned.")
     for point in results.get("points", []):
         if len(point["seeds"]) > 1 and point["seed_spread"] > SEED_DISAGREEMENT:
             seeds = ", ".join(f"seed {s['seed']} {s['success_rate'] * 100:.1f} %" for s in point["seeds"])

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from learner.atomic import write_text_atomically
-from tether.study import breakdown, caveats, cost, curves, figures, findings, paper_diff
+from tether.study import breakdown, caveats, cost, curves, figures, findings, holding, paper_diff
 from tether.study.estimate import cell_config
 from tether.study.results import cell_dir, read_json
 from tether.study.spec import KIND_PATTERN, Cell, Study, cells
@@ -248,9 +248,12 @@ def _with_robots(point: Any, robots: int) -> Any:
 
 def _cell_table(found: list[Cell], info: dict[str, Any]) -> list[str]:
     lines = ["## Cells", "",
+             f"The last column: the first checkpoint selection validated at "
+             f"{holding.TARGET * 100:g} % or more, and how many of the later ones it validated "
+             "stayed there (docs/study.md, The report).", "",
              "| cell | status | training config | episodes | env ticks | training wall | "
-             "selected (validation) |",
-             "|---|---|---|---|---|---|---|"]
+             f"selected (validation) | held at {holding.TARGET * 100:g} % |",
+             "|---|---|---|---|---|---|---|---|"]
     for cell in found:
         entry = info[cell.name]
         done = entry["training"] or {}
@@ -264,7 +267,8 @@ def _cell_table(found: list[Cell], info: dict[str, Any]) -> list[str]:
         lines.append(" | ".join([
             f"| {cell.name}", status, entry["training_label"],
             str(done.get("episodes", "")), f"{done['env_ticks']:,}" if done else "",
-            f"{done['wall_s'] / 60:.1f} min" if done else "", selected]) + " |")
+            f"{done['wall_s'] / 60:.1f} min" if done else "", selected,
+            holding.words(holding.held(done))]) + " |")
     return lines + [""]
 
 

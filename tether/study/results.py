@@ -32,6 +32,8 @@ from learner.config import ExperimentConfig
 from learner.provenance import provenance
 from learner.records import read_records
 from protocol.schema import to_dict
+from tether.evaluate import SELECTION_FILE
+from tether.study.holding import validations
 from tether.study.spec import Cell, Study, TestPoint
 from tether.study.statistics import pooled, versus
 from tether.study.store import paper_numbers
@@ -145,7 +147,7 @@ def gather(out: Path, study: Study, found: list[Cell]) -> dict[str, Any]:
     """Everything the study directory holds, as results.json lays it out."""
     cells, rows = {}, []
     for cell in found:
-        training = _with_training_successes(out, cell, trained(out, cell))
+        training = _with_run_facts(out, cell, trained(out, cell))
         failed = failure(out, cell)
         status = "failed" if failed else "trained" if training else "not run yet"
         cells[cell.name] = {"method": cell.method, "seed": cell.seed, "kind": cell.kind,
@@ -184,15 +186,21 @@ def run_settings(config: ExperimentConfig) -> dict[str, Any]:
     return to_dict(config) | {"algorithm": settings}
 
 
-def _with_training_successes(out: Path, cell: Cell,
-                             training: dict[str, Any] | None) -> dict[str, Any] | None:
-    """The training summary with how many training episodes succeeded, counted from the run's
-    records once (then results.json keeps it, for a directory seeded without run dirs)."""
-    records = cell_dir(out, cell) / "run" / "episodes.jsonl"
-    if training is None or "successful_episodes" in training or not records.is_file():
+def _with_run_facts(out: Path, cell: Cell,
+                    training: dict[str, Any] | None) -> dict[str, Any] | None:
+    """The training summary with how many training episodes succeeded and what selection's
+    validations found (tether.study.holding), read from the run directory once (then
+    results.json keeps them, for a directory seeded without run dirs)."""
+    if training is None:
         return training
-    return training | {"successful_episodes": sum(bool(r["success"])
-                                                  for r in read_records(records.parent))}
+    run_dir = cell_dir(out, cell) / "run"
+    facts = {}
+    if "successful_episodes" not in training and (run_dir / "episodes.jsonl").is_file():
+        facts["successful_episodes"] = sum(bool(r["success"]) for r in read_records(run_dir))
+    selection = read_json(run_dir / SELECTION_FILE)
+    if "validations" not in training and selection is not None:
+        facts["validations"] = validations(selection["tried"])
+    return training | facts
 
 
 def published(paper: dict[str, Any]) -> dict[tuple[str, str, str], float]:
