@@ -45,6 +45,10 @@ class TD3Config(OffPolicySettings):
     ddpg the DDPG paper's 1e-4 for the actor and 1e-3 for the critic; or [actor, critic]."""
     exploration_noise: float = 0.1
     """Std of the Gaussian acting noise, in actor units (fraction of the action range ±1)."""
+    random_action_steps: int = 0
+    """Exploring actions are uniform over [-1, 1]² until this many learning steps (the TD3
+    paper's initial random policy, counted in learning steps as DQN's ε is), so that the
+    critic first learns from every kind of move; 0: the actor acts from the start."""
     target_noise: float = 0.2
     """Std of the target smoothing noise, actor units; 0 turns smoothing off (DDPG)."""
     target_noise_clip: float = 0.5
@@ -74,6 +78,8 @@ class TD3Config(OffPolicySettings):
             raise ValueError("n_critics and policy_delay must be at least 1")
         if min(self.exploration_noise, self.target_noise, self.target_noise_clip) < 0.0:
             raise ValueError("noise scales must not be negative")
+        if self.random_action_steps < 0:
+            raise ValueError(f"random_action_steps must be >= 0, got {self.random_action_steps}")
         if not 0.0 < self.tau <= 1.0:
             raise ValueError(f"tau must be in (0, 1], got {self.tau}")
         if not min(self.actor_critic_rates) > 0.0:
@@ -116,7 +122,9 @@ class TD3:
 
     def act(self, obs_raw: np.ndarray, explore: bool) -> np.ndarray:
         """(B, 31) raw observations -> (B, 2) float32 actions in [-1, 1]; noise-free unless
-        exploring."""
+        exploring, uniform while exploring before ``random_action_steps``."""
+        if explore and self.learn_steps < self.config.random_action_steps:
+            return self.rng.uniform(-1.0, 1.0, (len(obs_raw), ACTION_SIZE)).astype(np.float32)
         obs = torch.from_numpy(scale_observations(obs_raw)).to(self.device)
         with torch.no_grad():  # forward, not __call__: no hooks here (as DQN.act)
             actions = (self.actor if explore else self.greedy).forward(obs).cpu().numpy()

@@ -145,6 +145,28 @@ def test_test_time_acting_is_noise_free_and_exploring_stays_in_range():
     assert algo.exploration() == 0.1
 
 
+@pytest.mark.parametrize("name", ["td3", "ddpg"])
+def test_exploring_is_uniform_until_the_random_action_steps_then_the_actor_with_noise(name):
+    algo = make_algorithm(name, {"random_action_steps": 3}, seed=1, device="cpu")
+    obs = np.random.default_rng(0).normal(size=(4000, 31)).astype(np.float32)
+    greedy = algo.act(obs, explore=False)
+    for learn_steps in (0, 2):
+        algo.learn_steps = learn_steps
+        uniform = algo.act(obs, explore=True)
+        assert uniform.dtype == np.float32 and uniform.shape == (4000, 2)
+        assert np.abs(uniform).max() <= 1.0
+        np.testing.assert_allclose(np.histogram(uniform, bins=4, range=(-1, 1))[0] / uniform.size,
+                                   0.25, atol=0.02)  # every quarter of the range alike
+    np.testing.assert_array_equal(algo.act(obs, explore=False), greedy)  # testing never is
+    algo.learn_steps = 3
+    assert np.std(algo.act(obs, explore=True) - greedy) == pytest.approx(0.1, rel=0.1)
+
+
+def test_random_action_steps_must_not_be_negative():
+    with pytest.raises(ValueError, match="random_action_steps must be >= 0, got -1"):
+        from_dict(TD3Config, {"random_action_steps": -1})
+
+
 def test_the_online_actor_acts_greedily_and_nothing_more_is_saved():
     algo = make_algorithm("td3", {}, seed=0, device="cpu")
     assert algo.greedy.network is algo.actor
