@@ -18,7 +18,7 @@ from learner.checkpoint import load_checkpoint
 from learner.export import is_export
 from tests.conftest import ROOT, marked_processes, tether, wait_for
 from tether.study.engine import Unit, reserved_cpus, time_left_s
-from tether.study.results import read_events, wilson_interval
+from tether.study.results import read_events, training_label, wilson_interval
 from tether.study.spec import StudyError, cells, load_study, matching, parse_study
 
 pytest.importorskip("ray")
@@ -57,6 +57,15 @@ def test_shared_cells_and_points_are_trained_and_tested_once():
     assert [p.name for p, _, _ in gate.points] == ["4r-gate4"]
     assert [c.name for c in matching(list(found.values()), ["ddqn-*-s0", "*-gate-s0"])] == [
         "dqn-4r-gate-s0", *(f"ddqn-{k}-s0" for k in PAPER_KINDS), "ddpg-4r-gate-s0", "td3-4r-gate-s0"]
+
+
+def test_a_cells_training_label_names_its_methods_overlay_for_its_condition():
+    study, _ = load_study(ROOT / "configs/studies/paper.yaml")
+    found = {c.name: c for c in cells(study)}
+    assert training_label(found["dqn-4r-open-s0"]) == "dqn-fast"
+    assert training_label(found["dqn-8r-fail50-s1"]) == "dqn-fast + algorithm.progress_reward_per_m=20"
+    assert found["dqn-8r-fail50-s1"].overrides["algorithm.progress_reward_per_m"] == 20
+    assert training_label(found["ddpg-4r-fail50-s0"]) == "ddpg-fast"  # the overlay is DQN's and DDQN's
 
 
 def test_a_training_unit_reserves_a_cpu_per_simulator_and_a_test_one_cpu():

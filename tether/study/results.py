@@ -244,7 +244,12 @@ def _kind(row: dict[str, Any]) -> str:
 
 
 def training_label(cell: Cell) -> str:
-    return cell.training.label or Path(cell.training.config).stem
+    """The recipe's name, and the method's overlay for the cell's condition where it has one
+    (``dqn-fast + algorithm.progress_reward_per_m=20``), so no table passes a cell trained with
+    an overlay off as trained with the recipe alone."""
+    label = cell.training.label or Path(cell.training.config).stem
+    overlay = cell.training.conditions.get(cell.condition) or {}
+    return " + ".join([label, *(f"{key}={value}" for key, value in overlay.items())])
 
 
 def _row(cell: Cell, point: TestPoint, experiments: tuple[str, ...],
