@@ -132,7 +132,7 @@ def test_caveats_fire_on_what_they_name_and_only_there(study_dir):
     noted = caveats.caveats(results)
     assert len(noted) == 4, noted
     assert noted[0].startswith("`dqn-4r-open-s0`: after episode-00040.pt first validated at 90 %, "
-                               "1 of the 3 later checkpoints validated held there")
+                               "1 of the 3 later checkpoints validated did.")
     assert "`dqn-4r-open-s1`: its selected checkpoint (episode-00100.pt) validated at 85.0 %" in noted[1]
     assert "`dqn-4r-open-s2`: not one of its 300 training episodes succeeded" in noted[2]
     assert "at 4r-cyl4: its seeds disagree by 26.0 points" in noted[3]

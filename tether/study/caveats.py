@@ -34,7 +34,7 @@ def caveats(results: dict[str, Any]) -> list[str]:
         if kept is not None and not kept.holds:
             lines.append(f"`{name}`: after {kept.first} first validated at "
                          f"{holding.TARGET * 100:g} %, {kept.kept} of the {kept.later} later "
-                         "checkpoints validated held there: it lost what it had learned.")
+                         "checkpoints validated did.")
     for point in results.get("points", []):
         if len(point["seeds"]) > 1 and point["seed_spread"] > SEED_DISAGREEMENT:
             seeds = ", ".join(f"seed {s['seed']} {s['success_rate'] * 100:.1f} %" for s in point["seeds"])
