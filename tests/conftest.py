@@ -20,6 +20,9 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+HANG_S = 300.0
+"""The deadline of a wait that only ends a hang: room for a machine whose cores are busy with
+other work, so that no test fails for being slow."""
 PROCESS_STARTERS = ("subprocess", "multiprocessing", "tests.conftest.tether", "tests.fake_learner",
                     "bench.validation_bench")
 """Modules (and names in them) whose importers start processes: a prefix matches its submodules."""
@@ -82,7 +85,7 @@ def _processes_only_where_marked(request: pytest.FixtureRequest, monkeypatch: py
     monkeypatch.setattr(os, "fork", refuse)
 
 
-def tether(*args: str, timeout: float = 300.0, check: bool = True) -> subprocess.CompletedProcess:
+def tether(*args: str, timeout: float = HANG_S, check: bool = True) -> subprocess.CompletedProcess:
     """Run the real `tether` command line in a child process; the timeout only ends a hang, so
     it leaves room for a machine whose cores are busy with other work."""
     result = subprocess.run(

@@ -13,6 +13,7 @@ from conftest import ROOT
 
 from protocol.log import MessageLogWriter
 from protocol.world import MAX_ATTACHED_ROBOTS
+from tests.conftest import HANG_S
 
 README = str(ROOT / "README.md")
 
@@ -86,7 +87,7 @@ def files(tmp_path_factory):
 def test_bad_input_is_one_line_and_a_non_zero_exit(files, line, expected):
     argv = line.format(**files).split()
     result = subprocess.run([sys.executable, "-m", "tether", *argv], cwd=files["tmp"],
-                            capture_output=True, text=True, timeout=60,
+                            capture_output=True, text=True, timeout=HANG_S,
                             env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert result.returncode != 0
     assert "Traceback" not in result.stderr

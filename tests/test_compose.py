@@ -22,7 +22,7 @@ import yaml
 
 from learner.config import read_config
 from learner.records import read_events, read_records
-from tests.conftest import ROOT, wait_for_file
+from tests.conftest import HANG_S, ROOT, wait_for_file
 from tests.observe import wait_for_event, wait_for_path
 
 COMPOSE_FILE = ROOT / "docker" / "compose.yaml"
@@ -55,7 +55,7 @@ def compose(*args: str, file: Path = COMPOSE_FILE, **variables: str) -> subproce
     env = {k: v for k, v in os.environ.items()
            if k not in VARIABLES and not k.startswith("COMPOSE_")} | variables
     return subprocess.run([str(COMPOSE), "-f", str(file), *args], capture_output=True, text=True,
-                          env=env, cwd=ROOT, timeout=60)
+                          env=env, cwd=ROOT, timeout=HANG_S)
 
 
 def model(*profiles: str, **variables: str) -> dict:
@@ -215,7 +215,7 @@ def test_the_services_commands_train_a_run_with_scaled_simulators(stack, tmp_pat
     learner_process = run(learner, "learner")
     sims = [run(sim, f"sim{i}") for i in range(replicas)]
     assert learner_process.wait(timeout=240) == 0, _logs(tmp_path)
-    assert [s.wait(timeout=60) for s in sims] == [0] * replicas, _logs(tmp_path)
+    assert [s.wait(timeout=HANG_S) for s in sims] == [0] * replicas, _logs(tmp_path)
 
     run_dir = learner.workdir / "runs" / "check"
     assert run_dir.resolve().parent == (tmp_path / "host" / "runs").resolve()  # the bind mount
@@ -240,7 +240,7 @@ def test_a_restarted_learner_continues_its_run_and_the_next_up_starts_a_fresh_on
     assert not (run_dir / "summary.json").exists(), "killed too late: the run had finished"
     again = run(learner, "learner")  # the same entrypoint and command
     assert again.wait(timeout=240) == 0, _logs(tmp_path)
-    assert [s.wait(timeout=60) for s in sims] == [0] * replicas, _logs(tmp_path)
+    assert [s.wait(timeout=HANG_S) for s in sims] == [0] * replicas, _logs(tmp_path)
 
     events = read_events(run_dir)
     assert [e["event"] for e in events].count("resumed") == 1
@@ -255,7 +255,7 @@ def test_a_restarted_learner_continues_its_run_and_the_next_up_starts_a_fresh_on
     wait_for_file(fresh / "endpoint", later, timeout=120)
     assert wait_for_event(fresh, "started", later)["resume"] is False
     later.send_signal(signal.SIGTERM)
-    assert later.wait(timeout=60) != 0
+    assert later.wait(timeout=HANG_S) != 0
     assert (run_dir / "summary.json").exists() and not (fresh / "summary.json").exists()
 
 

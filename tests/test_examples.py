@@ -10,7 +10,7 @@ import sys
 import numpy as np
 import pytest
 
-from tests.conftest import ROOT
+from tests.conftest import HANG_S, ROOT
 
 SHORT = ["--total-steps", "300", "--worlds", "2", "--max-ticks", "100",
          "--eval-episodes", "2", "--eval-max-ticks", "100"]
@@ -32,7 +32,7 @@ def test_example_trains_and_prints_its_success_rate(script, options):
 def test_sb3_adapter_refuses_failures():
     done = subprocess.run([sys.executable, "-c", "import sys; sys.argv[1:] = []; "
                            "from examples.sb3_dqn import SB3Robots; SB3Robots(1, 0, failures=0.5)"],
-                          cwd=ROOT, capture_output=True, text=True, timeout=60)
+                          cwd=ROOT, capture_output=True, text=True, timeout=HANG_S)
     assert done.returncode != 0 and "failures=0" in done.stderr
 
 

@@ -22,7 +22,7 @@ from protocol.messages import Act, Error, Goodbye, Hello, Message, Welcome
 from protocol.world import EpisodeSpec, WorldSettings
 from sim_server.vec_env import VecEnv
 from tests.compare import assert_same_training
-from tests.conftest import ROOT, wait_for
+from tests.conftest import HANG_S, ROOT, wait_for
 from tests.fake_learner import FakeLearner
 from tests.fuzz_strategies import (
     BadMessage,
@@ -154,7 +154,7 @@ def test_a_fuzzed_training_run_ends_bit_for_bit_as_one_without(learner_process, 
         peer.close()
 
     _finished(sim, "the simulator")
-    assert learner.wait(timeout=60) == 0
+    assert learner.wait(timeout=HANG_S) == 0
     _finished(straight, "the run without fuzzing")
     stats = json.loads((run_dir / "stats.json").read_text())
     assert sum(n for key, n in stats.items() if key.startswith("errors.")) == sent

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from learner.records import read_records
-from tests.conftest import ROOT
+from tests.conftest import HANG_S, ROOT
 
 SOURCES = ("pyproject.toml", "README.md", "protocol", "sim_server", "learner", "tether")
 """What docker/Dockerfile copies for an install: the checkout without its venv, runs and tests."""
@@ -48,10 +48,10 @@ def test_a_plain_install_brings_no_torch(sim_install):
     probe = (f"import importlib.util; print([m for m in {LEARNER_EXTRA!r} "
              "if importlib.util.find_spec(m)])")
     found = subprocess.run([str(sim_install / "python"), "-c", probe], capture_output=True,
-                           text=True, timeout=60, check=True)
+                           text=True, timeout=HANG_S, check=True)
     assert found.stdout.strip() == "[]"
     usage = subprocess.run([str(sim_install / "tether"), "sim", "--help"], capture_output=True,
-                           text=True, timeout=60)
+                           text=True, timeout=HANG_S)
     assert usage.returncode == 0 and "--endpoint" in usage.stdout, usage.stderr
 
 
@@ -60,7 +60,7 @@ def test_its_simulator_serves_a_learner_of_the_full_install(sim_install, learner
     sim = subprocess.run([str(sim_install / "tether"), "sim", "--endpoint", endpoint],
                          capture_output=True, text=True, timeout=300)
     assert sim.returncode == 0, sim.stdout + sim.stderr
-    assert learner.wait(timeout=60) == 0, learner.stdout.read()
+    assert learner.wait(timeout=HANG_S) == 0, learner.stdout.read()
     assert [r["episode"] for r in read_records(run_dir)] == [0, 1]
     assert json.loads((run_dir / "summary.json").read_text())["episodes"] == 2
     assert sorted(p.name for p in (run_dir / "checkpoints").glob("episode-*.pt")) == [

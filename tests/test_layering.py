@@ -12,7 +12,7 @@ import sys
 
 import pytest
 
-from tests.conftest import ROOT, imported_names
+from tests.conftest import HANG_S, ROOT, imported_names
 
 
 @pytest.mark.parametrize(("modules", "forbidden"), [
@@ -24,7 +24,7 @@ from tests.conftest import ROOT, imported_names
 def test_packages_import_only_their_own_world(modules, forbidden):
     probe = f"import sys, {modules}; print([m for m in {forbidden!r} if m in sys.modules])"
     result = subprocess.run([sys.executable, "-c", probe], cwd=ROOT, capture_output=True,
-                            text=True, timeout=60, check=True)
+                            text=True, timeout=HANG_S, check=True)
     assert result.stdout.strip() == "[]"
 
 
@@ -46,7 +46,7 @@ def test_python_m_of_a_package_is_its_tether_command_and_imports_only_that(packa
     entry = ROOT / package / ENTRY_POINT
     assert imported_names(entry.read_text(encoding="utf-8")) == {"sys", "tether.cli", "tether.cli.main"}
     ran = subprocess.run([sys.executable, "-m", package, "--help"], cwd=ROOT, capture_output=True,
-                         text=True, timeout=60, check=True)
+                         text=True, timeout=HANG_S, check=True)
     assert ran.stdout.startswith(f"usage: tether {command} ")
 
 

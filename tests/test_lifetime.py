@@ -9,6 +9,8 @@ import sys
 
 import pytest
 
+from tests.conftest import HANG_S
+
 PROBE = """
 import os, subprocess, sys
 from tether.lifetime import ending_with_this_process
@@ -29,7 +31,7 @@ os._exit(child.wait())
 @pytest.mark.parametrize(("parent", "status", "ran"), [("alive", 0, "ran"), ("gone", 143, "")])
 def test_a_child_whose_parent_is_gone_ends_before_it_runs(parent, status, ran):
     done = subprocess.run([sys.executable, "-c", PROBE, parent], capture_output=True, text=True,
-                          timeout=60)
+                          timeout=HANG_S)
     assert (done.returncode, done.stdout.strip()) == (status, ran), done.stderr
 
 
@@ -51,7 +53,7 @@ print(subprocess.Popen([sys.executable, "-c", "print('ran')"], preexec_fn=preexe
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
 def test_a_death_signal_between_the_check_and_the_exec_ends_the_child():
     done = subprocess.run([sys.executable, "-c", DEATH_BEFORE_EXEC], capture_output=True, text=True,
-                          timeout=60)
+                          timeout=HANG_S)
     assert done.stdout.split() == ["-15"], done.stderr  # ended by SIGTERM, before it ran
 
 
@@ -73,5 +75,5 @@ went_on()
 
 
 def test_sigterm_that_python_drops_in_a_weakref_callback_still_ends_the_process():
-    done = subprocess.run([sys.executable, "-c", DROPPED], capture_output=True, text=True, timeout=60)
+    done = subprocess.run([sys.executable, "-c", DROPPED], capture_output=True, text=True, timeout=HANG_S)
     assert (done.returncode, done.stdout) == (-signal.SIGTERM, ""), done.stderr  # ended at once

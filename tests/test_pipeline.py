@@ -24,7 +24,7 @@ from protocol.log import MessageLogReader, MessageLogWriter
 from protocol.messages import PROTOCOL_VERSION, Act, EnvStatus, Error, Goodbye, Hello, Step, Welcome
 from protocol.world import EpisodeSpec, WorldSettings
 from sim_server.vec_env import VecEnv
-from tests.conftest import ROOT, tether, wait_for_file
+from tests.conftest import HANG_S, ROOT, tether, wait_for_file
 from tests.fake_learner import FakeLearner
 from tests.observe import wait_for_event, wait_until_mid_episode
 
@@ -148,7 +148,7 @@ def test_malformed_messages_get_typed_errors_and_the_learner_keeps_serving(learn
         assert isinstance(reply, Act)
         step = envs.apply(reply)
         ticks += 1
-    assert process.wait(timeout=20) == 0
+    assert process.wait(timeout=HANG_S) == 0
     assert ticks >= 2
     stats = json.loads((run_dir / "stats.json").read_text())
     for code in ("malformed", "unknown_peer", "version", "out_of_turn", "bad_field"):
@@ -193,7 +193,7 @@ def test_a_silent_simulators_episode_is_handed_out_again(simulator_socket):
     (again,) = connect("next")(VecEnv(1, WorldSettings()).initial()).resets
     assert again.seed == spec.seed
     process.terminate()
-    process.wait(timeout=20)
+    process.wait(timeout=HANG_S)
     stats = json.loads((run_dir / "stats.json").read_text())
     assert stats["episodes_aborted"] == 1
 
@@ -209,7 +209,7 @@ def test_an_episode_refused_by_its_simulator_is_handed_out_again(simulator_socke
     (again,) = connect("second")(VecEnv(1, WorldSettings()).initial()).resets
     assert again.seed == spec.seed
     process.terminate()
-    process.wait(timeout=20)
+    process.wait(timeout=HANG_S)
     stats = json.loads((run_dir / "stats.json").read_text())
     assert stats["refused_by_sim.bad_field"] == 1 and stats["episodes_aborted"] == 1
 
@@ -222,7 +222,7 @@ def _free_endpoint() -> str:
 
 def test_simulator_without_learner_exits_with_a_clear_message():
     result = tether("sim", "--endpoint", _free_endpoint(), "--reply-timeout", "1", "--rejoin", "0",
-                    check=False, timeout=30)
+                    check=False, timeout=HANG_S)
     assert result.returncode == 2
     assert "no answer" in result.stderr and "not rejoining" in result.stderr
     assert "Traceback" not in result.stderr
@@ -232,7 +232,7 @@ def test_simulator_gives_up_rejoining_when_its_budget_is_spent():
     endpoint = _free_endpoint()
     started = time.monotonic()
     result = tether("sim", "--endpoint", endpoint, "--reply-timeout", "0.5", "--rejoin", "2",
-                    check=False, timeout=30)
+                    check=False, timeout=HANG_S)
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert time.monotonic() - started >= 2.5  # the first wait, then the whole budget
     gave_up = re.search(r"no answer from (\S+) in 0.5 s; gave up after ([\d.]+) s and (\d+) "
@@ -251,8 +251,8 @@ def test_two_simulators_started_without_names_share_the_run(learner_process):
                              cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
             for _ in range(2)]
     try:
-        assert process.wait(timeout=60) == 0
-        outputs = [sim.communicate(timeout=20)[0] for sim in sims]
+        assert process.wait(timeout=HANG_S) == 0
+        outputs = [sim.communicate(timeout=HANG_S)[0] for sim in sims]
     finally:
         for sim in sims:
             if sim.poll() is None:
@@ -357,7 +357,7 @@ def test_interrupting_the_launcher_stops_the_whole_run(tmp_path, how):
         os.killpg(launcher.pid, signal.SIGINT)  # the terminal signals the whole group
     else:
         launcher.send_signal(signal.SIGTERM)  # only the launcher: it must stop its children
-    assert launcher.wait(timeout=60) != 0
+    assert launcher.wait(timeout=HANG_S) != 0
     port = urlsplit(endpoint).port
     with pytest.raises(ConnectionRefusedError), socket.create_connection(("127.0.0.1", port), 1):
         pass

@@ -17,7 +17,7 @@ from protocol.codec import decode, encode, frame_version
 from protocol.log import MessageLogReader
 from protocol.messages import Act, Error, Goodbye, Hello, Step, Welcome
 from protocol.world import WorldSettings
-from tests.conftest import ROOT, tether
+from tests.conftest import HANG_S, ROOT, tether
 from tests.fake_learner import FakeLearner
 
 TRAINING = ["policy=ddqn", "world.max_ticks=30", "episodes.robots=2", "episodes.count=6",
@@ -61,7 +61,7 @@ def test_a_version_3_a_version_2_and_a_version_1_simulator_train_in_one_run(lear
         assert sim.returncode == 0, f"{name}:\n{outputs[name]}"
     assert "protocol v3" in outputs["sim-new"] and "protocol v1" in outputs["sim-old"]
     assert "protocol v2" in outputs["sim-v2"]
-    assert learner.wait(timeout=60) == 0
+    assert learner.wait(timeout=HANG_S) == 0
 
     records = read_records(run_dir)
     assert len(records) == 6 and {r["sim"] for r in records} == set(sims)

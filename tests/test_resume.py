@@ -21,7 +21,7 @@ from learner.records import read_records
 from learner.replay import Batch, ReplayBuffer
 from learner.replay_journal import ReplayJournal
 from tests.compare import assert_same_checkpoint
-from tests.conftest import ROOT, tether, wait_for_file
+from tests.conftest import HANG_S, ROOT, tether, wait_for_file
 
 TINY = ["--set", "world.max_ticks=60", "--set", "episodes.robots=2", "--set", "episodes.count=4",
         "--set", "training.checkpoint_every_episodes=2", "--set", "progress_bar=false"]
@@ -210,7 +210,7 @@ def test_a_resumed_learner_takes_its_old_port_and_the_simulator_rejoins_on_its_o
         learner.wait()
         resumed = tether("learn", "--resume", str(run_dir), timeout=180)
         assert f"serving {endpoint}" in resumed.stdout
-        output, _ = sim.communicate(timeout=60)
+        output, _ = sim.communicate(timeout=HANG_S)
     finally:
         for process in (learner, sim):
             if process.poll() is None:

@@ -8,7 +8,7 @@ import pytest
 
 from learner.config import ConfigError, load_config
 from protocol.security import make_certificate
-from tests.conftest import tether
+from tests.conftest import HANG_S, tether
 
 
 @pytest.fixture
@@ -32,16 +32,16 @@ def test_listed_simulator_is_served_and_an_unlisted_one_is_refused(keys, learner
 
     refused = tether("sim", "--endpoint", endpoint, "--reply-timeout", "2", "--name", "b",
                      "--server-key", server_key, "--key", str(folder / "sim-b.key_secret"),
-                     check=False, timeout=30)
+                     check=False, timeout=HANG_S)
     assert refused.returncode == 2 and "refused the connection in the handshake" in refused.stderr
 
-    no_keys = tether("sim", "--endpoint", endpoint, "--reply-timeout", "2", check=False, timeout=30)
+    no_keys = tether("sim", "--endpoint", endpoint, "--reply-timeout", "2", check=False, timeout=HANG_S)
     assert no_keys.returncode == 2 and "refused the connection in the handshake" in no_keys.stderr
 
     served = tether("sim", "--endpoint", endpoint, "--name", "a", "--server-key", server_key,
-                    "--key", str(folder / "sim-a.key_secret"), timeout=60)
+                    "--key", str(folder / "sim-a.key_secret"), timeout=HANG_S)
     assert "goodbye" in served.stdout
-    assert process.wait(timeout=20) == 0
+    assert process.wait(timeout=HANG_S) == 0
     stats = json.loads((run_dir / "stats.json").read_text())
     assert stats["episodes_finished"] == 1 and stats["auth_refused"] >= 1
     assert "refused a simulator" in process.stdout.read()
@@ -62,6 +62,6 @@ def test_a_non_loopback_bind_needs_curve_keys(keys):
 def test_a_missing_certificate_is_a_clear_error(tmp_path):
     result = tether("sim", "--endpoint", "tcp://127.0.0.1:1", "--server-key",
                     str(tmp_path / "nope.key"), "--key", str(tmp_path / "nope.key_secret"),
-                    check=False, timeout=30)
+                    check=False, timeout=HANG_S)
     assert result.returncode == 2
     assert "not a readable CURVE certificate" in result.stderr and "Traceback" not in result.stderr

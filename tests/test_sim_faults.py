@@ -9,7 +9,7 @@ import subprocess
 import sys
 
 from learner.records import read_events, read_records
-from tests.conftest import ROOT, tether
+from tests.conftest import HANG_S, ROOT, tether
 from tests.observe import wait_for_event, wait_until_mid_episode
 
 
@@ -54,7 +54,7 @@ def test_a_second_live_simulator_of_the_same_name_is_refused(learner_process):
     try:
         wait_for_event(run_dir, "joined", process, *sims, sim="twin")
         second = tether("sim", "--endpoint", endpoint, "--name", "twin", "--rejoin", "0",
-                        check=False, timeout=60)
+                        check=False, timeout=HANG_S)
         assert second.returncode == 2
         assert "'twin' is the name of a live simulator" in second.stderr
         sims.append(subprocess.Popen([sys.executable, "-m", "tether", "sim", "--endpoint", endpoint,
@@ -66,7 +66,7 @@ def test_a_second_live_simulator_of_the_same_name_is_refused(learner_process):
         for sim in sims:
             if sim.poll() is None:
                 sim.kill()
-    assert process.wait(timeout=30) == 0
+    assert process.wait(timeout=HANG_S) == 0
     events = [(e["event"], e["sim"], e.get("why")) for e in read_events(run_dir)
               if e["event"] in ("joined", "left")]
     assert sorted(events) == [("joined", "other", None), ("joined", "twin", None),

@@ -33,7 +33,7 @@ from protocol.messages import Act
 from protocol.world import EpisodeSpec, WorldSettings
 from sim_server.geometry import wrap_angle
 from sim_server.vec_env import VecEnv
-from tests.conftest import ROOT, wait_for_file
+from tests.conftest import HANG_S, ROOT, wait_for_file
 from tests.fake_sim import MAX_TICKS, ROBOTS, SPOILS
 
 LEARNER = ["policy=ddqn", f"world.max_ticks={MAX_TICKS}", f"episodes.robots={ROBOTS}",
@@ -51,12 +51,12 @@ def lied_to(tmp_path_factory):
     learner = subprocess.Popen([*argv, *(a for pair in LEARNER for a in ("--set", pair))], cwd=ROOT,
                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
-        endpoint = wait_for_file(run_dir / "endpoint", learner, timeout=60)
+        endpoint = wait_for_file(run_dir / "endpoint", learner, timeout=HANG_S)
         sim = subprocess.run([sys.executable, "-m", "tests.fake_sim", endpoint, str(report),
                               "--unsigned-angles"], cwd=ROOT, capture_output=True, text=True, timeout=180)
         if sim.returncode != 0:  # a lie was taken: the learner waits for the rest of the episode
             learner.terminate()
-        out, _ = learner.communicate(timeout=60)
+        out, _ = learner.communicate(timeout=HANG_S)
     finally:
         if learner.poll() is None:
             learner.kill()

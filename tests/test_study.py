@@ -16,7 +16,7 @@ import yaml
 
 from learner.checkpoint import load_checkpoint
 from learner.export import is_export
-from tests.conftest import ROOT, marked_processes, tether, wait_for
+from tests.conftest import HANG_S, ROOT, marked_processes, tether, wait_for
 from tether.study.engine import Unit, reserved_cpus, time_left_s
 from tether.study.results import read_events, training_label, wilson_interval
 from tether.study.spec import StudyError, cells, load_study, matching, parse_study
@@ -142,7 +142,7 @@ def test_a_killed_study_continues_without_training_a_cell_twice(tmp_path):
         _wait_for(lambda: sum(e["event"] == "started" and e["unit"].startswith("test ddqn-2r-open")
                               for e in _events(out)) >= 2, driver, "the first cell's tests")
         driver.send_signal(signal.SIGKILL)  # the driver only: Ray, units and runs must follow
-        driver.wait(timeout=30)
+        driver.wait(timeout=HANG_S)
     finally:
         if driver.poll() is None:
             driver.kill()

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from tests.conftest import ROOT, marked_processes, tether, wait_for
+from tests.conftest import HANG_S, ROOT, marked_processes, tether, wait_for
 from tether.tune.objective import checkpoint_shortfalls, run_outcome, shortfall, trial_shortfall
 from tether.tune.space import (
     Objective,
@@ -146,7 +146,7 @@ def test_a_killed_search_continues_without_repeating_a_finished_trial(tmp_path):
         _wait_for(lambda: _complete(optuna.load_study(study_name="tiny", storage=storage))
                   and (out / "trials/0001").is_dir(), searcher, "a complete trial and the next")
         os.killpg(searcher.pid, signal.SIGKILL)  # the searcher only: its runs must follow
-        searcher.wait(timeout=30)
+        searcher.wait(timeout=HANG_S)
     finally:
         if searcher.poll() is None:
             os.killpg(searcher.pid, signal.SIGKILL)
