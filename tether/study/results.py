@@ -197,8 +197,8 @@ def _with_run_facts(out: Path, cell: Cell,
     facts = {}
     if "successful_episodes" not in training and (run_dir / "episodes.jsonl").is_file():
         facts["successful_episodes"] = sum(bool(r["success"]) for r in read_records(run_dir))
-    selection = read_json(run_dir / SELECTION_FILE)
-    if "validations" not in training and selection is not None:
+    selection = None if "validations" in training else read_json(run_dir / SELECTION_FILE)
+    if selection is not None:
         facts["validations"] = validations(selection["tried"])
     return training | facts
 
