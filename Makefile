@@ -27,11 +27,12 @@ run: $(BIN)/tether
 
 # Two workers: the suite's integration tests spend much of their time waiting on the processes
 # they start, so two of them share 2 cores; with worksteal a worker that runs out of tests takes
-# some of the other's (their lengths range from milliseconds to minutes).
+# some of the other's (their lengths range from milliseconds to minutes). The slowest 25 are
+# listed at the end, so a CI log says where the suite's time goes.
 TEST_WORKERS ?= 2
 
 test: $(BIN)/tether
-	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist worksteal
+	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist worksteal --durations=25
 
 # The edit-test loop: every test that starts no process (tests/conftest.py marks the others).
 test-fast: $(BIN)/tether
