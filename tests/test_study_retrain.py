@@ -214,6 +214,37 @@ def test_a_methods_overlay_must_name_a_condition_of_the_study(tmp_path):
                                                    study_data(training=unknown)))
 
 
+def test_a_methods_overlay_for_one_kind_retrains_only_that_kinds_cells(tmp_path):
+    """A kind's overlay comes after its condition's: a team size can take what its condition's
+    other team sizes do not."""
+    resilience = {"train": ["4r-open", "4r-fail50", "8r-fail50"], "test": [{}]}
+    data = study_data(experiments={"resilience": resilience})
+    out = tmp_path / "out"
+    prepare(out, write_study_file(tmp_path / "plain.yaml", data))
+    everyone = [cell.name for cell in cells(load_resolved(out))]
+    trained_by_hand(out, everyone, 400)
+    gathered(out)
+    dqn = data["training"]["dqn"] | {"conditions": {"fail50": PROGRESS},
+                                     "kinds": {"8r-fail50": {"algorithm.progress_reward_per_m": 50}}}
+    recipe = write_study_file(tmp_path / "kinds.yaml", data | {"training": {"dqn": dqn}})
+    with pytest.raises(StudyError, match="^2 cells train differently"):
+        prepare_retraining(out, recipe, ["dqn-8r-*"])  # the 4-robot fail50 cells change too
+    prepare_retraining(out, recipe, ["dqn-*-fail50-*"])
+    rewards = {name: entry["run_config"]["algorithm"]["progress_reward_per_m"]
+               for name, entry in gathered(out)["cells"].items()}
+    assert rewards == dict.fromkeys(KEPT, 0.0) | dict.fromkeys(FAILING, 20) | {
+        "dqn-8r-fail50-s0": 50, "dqn-8r-fail50-s1": 50}
+
+
+def test_a_methods_kind_overlay_must_name_a_kind_the_study_trains(tmp_path):
+    unknown = {"dqn": {"config": str(ROOT / "configs/dqn-fast.yaml"),
+                       "kinds": {"8r-open": PROGRESS}}}
+    with pytest.raises(StudyError, match=r"training\.dqn\.kinds: '8r-open' is not a kind any "
+                                         r"experiment trains \(allowed: 4r-fail50, 4r-open\)"):
+        prepare(tmp_path / "out", write_study_file(tmp_path / "bad.yaml",
+                                                   study_data(training=unknown)))
+
+
 def test_a_new_training_config_file_changes_every_cell_of_its_method(monkeypatch, finished, tmp_path):
     config = tmp_path / "dqn-progress.yaml"
     config.write_text(yaml.safe_dump({"extends": str(ROOT / "configs/dqn-fast.yaml"),

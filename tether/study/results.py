@@ -244,11 +244,11 @@ def _kind(row: dict[str, Any]) -> str:
 
 
 def training_label(cell: Cell) -> str:
-    """The recipe's name, and the method's overlay for the cell's condition where it has one
-    (``dqn-fast + algorithm.progress_reward_per_m=20``), so no table passes a cell trained with
-    an overlay off as trained with the recipe alone."""
+    """The recipe's name, and the method's overlay for the cell's condition and kind where it
+    has one (``dqn-fast + algorithm.progress_reward_per_m=20``), so no table passes a cell
+    trained with an overlay off as trained with the recipe alone."""
     label = cell.training.label or Path(cell.training.config).stem
-    overlay = cell.training.conditions.get(cell.condition) or {}
+    overlay = cell.training.overlay(cell.robots, cell.condition)
     return " + ".join([label, *(f"{key}={value}" for key, value in overlay.items())])
 
 

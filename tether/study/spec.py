@@ -37,6 +37,14 @@ class MethodTraining:
     conditions: dict[str, dict[str, Any]] = field(default_factory=dict)
     """Per condition name, dotted overrides for this method's cells of that condition alone,
     after the condition's own ``set``: a recipe's overlay where one condition needs it."""
+    kinds: dict[str, dict[str, Any]] = field(default_factory=dict)
+    """Per training kind (``8r-open``), dotted overrides for this method's cells of that kind
+    alone, after its condition's overlay: where one team size needs what the others do not."""
+
+    def overlay(self, robots: int, condition: str) -> dict[str, Any]:
+        """The overrides this method's cells of ``robots`` on ``condition`` take beyond the
+        recipe: the condition's overlay, then the kind's."""
+        return {**self.conditions.get(condition, {}), **self.kinds.get(f"{robots}r-{condition}", {})}
 
 
 @dataclass(frozen=True)
@@ -231,6 +239,11 @@ def _check(study: Study, source: str) -> None:
             if name not in study.conditions:
                 raise StudyError(f"{source}: training.{method}.conditions: {name!r} is not under "
                                  f"conditions (allowed: {', '.join(sorted(study.conditions))})")
+        trained = sorted({kind for e in study.experiments.values() for kind in e.train})
+        for kind in study.training[method].kinds:
+            if kind not in trained:
+                raise StudyError(f"{source}: training.{method}.kinds: {kind!r} is not a kind "
+                                 f"any experiment trains (allowed: {', '.join(trained)})")
     for name, experiment in study.experiments.items():
         for kind in experiment.train:
             match = KIND_PATTERN.match(kind)
@@ -275,7 +288,7 @@ def _cell(study: Study, method: str, robots: int, condition_name: str, seed: int
     name = f"{method}-{robots}r-{condition_name}{suffix}"
     training = study.training[method]
     overrides = {**study.set, **training.set, **condition.set,
-                 **training.conditions.get(condition_name, {}),
+                 **training.overlay(robots, condition_name),
                  "name": name, "seed": seed, "progress_bar": False, "message_log": False,
                  "episodes.robots": robots, "episodes.scenario": condition.scenario,
                  "episodes.obstacles": condition.obstacles, "episodes.scenario_params": condition.params,
