@@ -121,7 +121,7 @@ def wait_for(condition, process: subprocess.Popen | None, what: str, deadline_s:
         time.sleep(POLL_S)
 
 
-def wait_for_file(path: Path, process: subprocess.Popen, timeout: float = 30.0) -> str:
+def wait_for_file(path: Path, process: subprocess.Popen, timeout: float = HANG_S) -> str:
     """The content of ``path`` once a child has written it; fails if the child dies first."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:

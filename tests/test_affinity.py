@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from learner.records import read_events
-from tests.conftest import ROOT, tether
+from tests.conftest import HANG_S, ROOT, tether
 from tether.affinity import PinningError, placement
 
 
@@ -53,7 +53,7 @@ def test_tether_run_pins_the_learner_and_keeps_the_simulators_off_its_cpus(tmp_p
         assert os.sched_getaffinity(joined[0]["pid"]) == expected.sims
         assert os.sched_getaffinity(learner_pid(run_dir)) == expected.learner
     finally:
-        assert launcher.wait(timeout=120) == 0
+        assert launcher.wait(timeout=HANG_S) == 0
     assert json.loads((run_dir / "summary.json").read_text())["episodes"] == 1
 
 

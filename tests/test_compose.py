@@ -214,7 +214,7 @@ def test_the_services_commands_train_a_run_with_scaled_simulators(stack, tmp_pat
     assert replicas == 3
     learner_process = run(learner, "learner")
     sims = [run(sim, f"sim{i}") for i in range(replicas)]
-    assert learner_process.wait(timeout=240) == 0, _logs(tmp_path)
+    assert learner_process.wait(timeout=HANG_S) == 0, _logs(tmp_path)
     assert [s.wait(timeout=HANG_S) for s in sims] == [0] * replicas, _logs(tmp_path)
 
     run_dir = learner.workdir / "runs" / "check"
@@ -234,12 +234,12 @@ def test_a_restarted_learner_continues_its_run_and_the_next_up_starts_a_fresh_on
     run_dir = learner.workdir / "runs" / "check"
     first = run(learner, "learner")
     sims = [run(sim, f"sim{i}") for i in range(replicas)]
-    wait_for_path(run_dir / "checkpoints" / "resume.pt", first, timeout=240)
+    wait_for_path(run_dir / "checkpoints" / "resume.pt", first, timeout=HANG_S)
     os.killpg(first.pid, signal.SIGKILL)  # a crash: restart: on-failure starts the container again
     first.wait()
     assert not (run_dir / "summary.json").exists(), "killed too late: the run had finished"
     again = run(learner, "learner")  # the same entrypoint and command
-    assert again.wait(timeout=240) == 0, _logs(tmp_path)
+    assert again.wait(timeout=HANG_S) == 0, _logs(tmp_path)
     assert [s.wait(timeout=HANG_S) for s in sims] == [0] * replicas, _logs(tmp_path)
 
     events = read_events(run_dir)
@@ -252,7 +252,7 @@ def test_a_restarted_learner_continues_its_run_and_the_next_up_starts_a_fresh_on
 
     later = run(learner, "learner")  # `up` again after the run finished
     fresh = run_dir.parent / "check-2"
-    wait_for_file(fresh / "endpoint", later, timeout=120)
+    wait_for_file(fresh / "endpoint", later)
     assert wait_for_event(fresh, "started", later)["resume"] is False
     later.send_signal(signal.SIGTERM)
     assert later.wait(timeout=HANG_S) != 0
@@ -283,7 +283,7 @@ def test_the_study_services_command_dry_runs(tmp_path, study):
         pytest.skip(f"{service['command'][1]} is not there yet")
     container = Container(service, tmp_path / "tether", {})
     result = subprocess.run([*container.argv(), "--dry-run"], cwd=container.workdir,
-                            capture_output=True, text=True, timeout=120)
+                            capture_output=True, text=True, timeout=HANG_S)
     assert result.returncode == 0, result.stdout + result.stderr
     assert result.stdout.strip()  # the plan: cells and test points
     out = Path(container.local(service["command"][service["command"].index("--out") + 1]))

@@ -22,7 +22,7 @@ RESULT = re.compile(r"^result: success_rate=(\d\.\d{3}) episodes=2 ", re.MULTILI
                                                   ("examples/sb3_dqn.py", [])])
 def test_example_trains_and_prints_its_success_rate(script, options):
     done = subprocess.run([sys.executable, script, *SHORT, *options], cwd=ROOT, capture_output=True,
-                          text=True, timeout=120)
+                          text=True, timeout=HANG_S)
     assert done.returncode == 0, done.stderr
     match = RESULT.search(done.stdout)
     assert match, done.stdout
@@ -41,7 +41,7 @@ def test_failure_modes_prints_each_greedy_episode_and_a_count(tmp_path, model):
     out = tmp_path / "endings.json"
     done = subprocess.run([sys.executable, "examples/failure_modes.py", f"models/{model}",
                            "--episodes", "1", "--max-ticks", "50", "--out", str(out)],
-                          cwd=ROOT, capture_output=True, text=True, timeout=120)
+                          cwd=ROOT, capture_output=True, text=True, timeout=HANG_S)
     assert done.returncode == 0, done.stderr
     assert "result: success=0 wall=0 slow=1 failed=0 episodes=1" in done.stdout
     (episode,) = json.loads(out.read_text())["episodes"]

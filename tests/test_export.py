@@ -23,7 +23,7 @@ from learner.trainer import load_trained
 from protocol.codec import decode
 from protocol.log import MessageLogReader
 from protocol.messages import Step
-from tests.conftest import ROOT, tether
+from tests.conftest import HANG_S, ROOT, tether
 
 DQN_MODEL = ROOT / "models/dqn-fast-open-4.pt"
 TD3_MODEL = ROOT / "models/td3-fast-open-4.pt"
@@ -125,7 +125,7 @@ def outcomes(run_dir) -> list[tuple[int, bool, int]]:
 def evaluate(tmp_path, label: str, *model: str, episodes: int) -> list[tuple[int, bool, int]]:
     run_dir = tmp_path / label
     tether("eval", *model, "--episodes", str(episodes), "--envs", str(episodes),
-           "--run-dir", str(run_dir), timeout=300)
+           "--run-dir", str(run_dir), timeout=HANG_S)
     return outcomes(run_dir)
 
 

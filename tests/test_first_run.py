@@ -11,7 +11,7 @@ import time
 import yaml
 
 from learner.run_dir import new_run_dir
-from tests.conftest import ROOT
+from tests.conftest import HANG_S, ROOT
 
 TINY = {"name": "tiny", "seed": 0, "policy": "dqn", "message_log": False, "progress_bar": False,
         "world": {"max_ticks": 60},
@@ -23,7 +23,7 @@ TINY = {"name": "tiny", "seed": 0, "policy": "dqn", "message_log": False, "progr
 
 def first_run(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "tether.first_run", *args], cwd=ROOT,
-                          capture_output=True, text=True, timeout=300)
+                          capture_output=True, text=True, timeout=HANG_S)
 
 
 def test_first_run_trains_to_the_stop_then_tests_plots_and_renders(tmp_path):

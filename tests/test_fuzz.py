@@ -118,7 +118,7 @@ def _start(argv: list[str]) -> subprocess.Popen:
 
 
 def _finished(process: subprocess.Popen, what: str) -> None:
-    out, _ = process.communicate(timeout=120)
+    out, _ = process.communicate(timeout=HANG_S)
     assert process.returncode == 0, f"{what} exited {process.returncode}:\n{out}"
 
 

@@ -36,7 +36,7 @@ def sim_install(tmp_path_factory) -> Path:
             shutil.copytree(ROOT / name, source / name, ignore=shutil.ignore_patterns("__pycache__"))
         else:
             shutil.copy(ROOT / name, source / name)
-    subprocess.run([sys.executable, "-m", "venv", str(root / "venv")], check=True, timeout=120)
+    subprocess.run([sys.executable, "-m", "venv", str(root / "venv")], check=True, timeout=HANG_S)
     bin_dir = root / "venv" / "bin"
     result = subprocess.run([str(bin_dir / "python"), "-m", "pip", "install", "-q", str(source)],
                             capture_output=True, text=True, timeout=INSTALL_S)
@@ -58,7 +58,7 @@ def test_a_plain_install_brings_no_torch(sim_install):
 def test_its_simulator_serves_a_learner_of_the_full_install(sim_install, learner_process):
     learner, endpoint, run_dir = learner_process(*TRAINING)
     sim = subprocess.run([str(sim_install / "tether"), "sim", "--endpoint", endpoint],
-                         capture_output=True, text=True, timeout=300)
+                         capture_output=True, text=True, timeout=HANG_S)
     assert sim.returncode == 0, sim.stdout + sim.stderr
     assert learner.wait(timeout=HANG_S) == 0, learner.stdout.read()
     assert [r["episode"] for r in read_records(run_dir)] == [0, 1]
@@ -69,7 +69,7 @@ def test_its_simulator_serves_a_learner_of_the_full_install(sim_install, learner
 
 def test_a_learners_command_there_says_which_extra_it_needs(sim_install, tmp_path):
     result = subprocess.run([str(sim_install / "tether"), "learn", "--run-dir", str(tmp_path / "run"),
-                             "--set", "policy=dqn"], capture_output=True, text=True, timeout=120)
+                             "--set", "policy=dqn"], capture_output=True, text=True, timeout=HANG_S)
     assert result.returncode == 2, result.stderr
     assert result.stderr.strip().splitlines() == [
         "tether learn: needs torch, which this install lacks: pip install 'tether[learner]'"]

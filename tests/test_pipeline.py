@@ -376,7 +376,7 @@ def test_a_simulator_killed_mid_episode_costs_only_its_unfinished_episode(learne
         # is still running when the kill lands a moment later.
         spec = wait_until_mid_episode(run_dir, "doomed", process, *sims)
         sims[0].send_signal(signal.SIGKILL)
-        assert process.wait(timeout=120) == 0
+        assert process.wait(timeout=HANG_S) == 0
     finally:
         for sim in sims:
             if sim.poll() is None:

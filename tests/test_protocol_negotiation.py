@@ -57,7 +57,7 @@ def test_a_version_3_a_version_2_and_a_version_1_simulator_train_in_one_run(lear
             "sim-old": _sim(endpoint, "sim-old", "--protocol", "1")}
     outputs = {}
     for name, sim in sims.items():
-        outputs[name], _ = sim.communicate(timeout=180)
+        outputs[name], _ = sim.communicate(timeout=HANG_S)
         assert sim.returncode == 0, f"{name}:\n{outputs[name]}"
     assert "protocol v3" in outputs["sim-new"] and "protocol v1" in outputs["sim-old"]
     assert "protocol v2" in outputs["sim-v2"]

@@ -187,7 +187,7 @@ def test_a_full_disk_stops_the_learner_with_a_clear_error(tmp_path):
     result = subprocess.run(
         [sys.executable, "-m", "tether", "run", "--config", "configs/ddqn.yaml", "--run-dir",
          str(run_dir), *TINY, "--set", "message_log=false"],
-        cwd=ROOT, capture_output=True, text=True, timeout=120, preexec_fn=limit_file_size)
+        cwd=ROOT, capture_output=True, text=True, timeout=HANG_S, preexec_fn=limit_file_size)
     assert result.returncode != 0
     assert "cannot write" in result.stderr and "File too large" in result.stderr
     assert f"tether learn --resume {run_dir}" in result.stderr
@@ -208,7 +208,7 @@ def test_a_resumed_learner_takes_its_old_port_and_the_simulator_rejoins_on_its_o
         wait_for_resume_point(run_dir, learner)
         learner.kill()
         learner.wait()
-        resumed = tether("learn", "--resume", str(run_dir), timeout=180)
+        resumed = tether("learn", "--resume", str(run_dir), timeout=HANG_S)
         assert f"serving {endpoint}" in resumed.stdout
         output, _ = sim.communicate(timeout=HANG_S)
     finally:
@@ -230,11 +230,11 @@ def test_a_run_resumed_after_its_last_episode_tells_the_rejoining_simulator_it_i
     learner = subprocess.Popen([sys.executable, "-m", "tether", "learn", "--resume", str(run_dir)],
                                cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
-        endpoint = wait_for_file(run_dir / "endpoint", learner, timeout=120)
+        endpoint = wait_for_file(run_dir / "endpoint", learner)
         sim = subprocess.run([sys.executable, "-m", "tether", "sim", "--endpoint", endpoint,
                               "--rejoin", "60"], cwd=ROOT, capture_output=True, text=True,
-                             timeout=120)
-        output, _ = learner.communicate(timeout=120)
+                             timeout=HANG_S)
+        output, _ = learner.communicate(timeout=HANG_S)
     finally:
         if learner.poll() is None:
             learner.kill()

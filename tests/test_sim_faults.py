@@ -26,7 +26,7 @@ def test_a_killed_simulator_is_started_again_and_the_run_completes(tmp_path):
         # 2 robots need ~2,000 ticks to reach the goal: still mid-episode when the kill lands.
         wait_until_mid_episode(run_dir, first["sim"], launcher)
         os.kill(first["pid"], signal.SIGKILL)
-        _, stderr = launcher.communicate(timeout=180)
+        _, stderr = launcher.communicate(timeout=HANG_S)
     finally:
         if launcher.poll() is None:
             os.killpg(launcher.pid, signal.SIGKILL)
@@ -61,7 +61,7 @@ def test_a_second_live_simulator_of_the_same_name_is_refused(learner_process):
                                       "--name", "other"], cwd=ROOT, stdout=subprocess.DEVNULL,
                                      stderr=subprocess.PIPE, text=True))
         for sim in sims:  # served on, undisturbed, to the end of the run
-            assert sim.wait(timeout=120) == 0, sim.stderr.read()
+            assert sim.wait(timeout=HANG_S) == 0, sim.stderr.read()
     finally:
         for sim in sims:
             if sim.poll() is None:

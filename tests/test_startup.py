@@ -4,7 +4,7 @@ start-up, bench/startup_bench.py), a checkpoint's with the torch threads it was 
 import subprocess
 import sys
 
-from tests.conftest import ROOT
+from tests.conftest import HANG_S, ROOT
 
 PROBE = """
 import sys
@@ -20,7 +20,7 @@ print("torch" in sys.modules)
 
 
 def test_a_fixed_policys_learner_imports_no_torch_and_a_trainer_does():
-    done = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True, timeout=120)
+    done = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True, timeout=HANG_S)
     assert done.returncode == 0, done.stderr
     assert done.stdout.split() == ["False", "True"]
 
@@ -40,6 +40,6 @@ def test_a_checkpoints_learner_keeps_to_its_torch_threads():
     """An evaluation's learner shares the cores with its simulators as a trainer does: more
     torch threads than it was given stall each greedy step while a simulator holds a core."""
     done = subprocess.run([sys.executable, "-c", THREADS_PROBE], capture_output=True, text=True,
-                          timeout=120, cwd=ROOT)
+                          timeout=HANG_S, cwd=ROOT)
     assert done.returncode == 0, done.stderr
     assert done.stdout.split() == ["1"]

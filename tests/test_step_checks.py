@@ -51,9 +51,9 @@ def lied_to(tmp_path_factory):
     learner = subprocess.Popen([*argv, *(a for pair in LEARNER for a in ("--set", pair))], cwd=ROOT,
                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
-        endpoint = wait_for_file(run_dir / "endpoint", learner, timeout=HANG_S)
+        endpoint = wait_for_file(run_dir / "endpoint", learner)
         sim = subprocess.run([sys.executable, "-m", "tests.fake_sim", endpoint, str(report),
-                              "--unsigned-angles"], cwd=ROOT, capture_output=True, text=True, timeout=180)
+                              "--unsigned-angles"], cwd=ROOT, capture_output=True, text=True, timeout=HANG_S)
         if sim.returncode != 0:  # a lie was taken: the learner waits for the rest of the episode
             learner.terminate()
         out, _ = learner.communicate(timeout=HANG_S)

@@ -169,7 +169,7 @@ def test_a_killed_study_continues_without_training_a_cell_twice(tmp_path):
         assert (out / figure).read_bytes()[:4] == b"\x89PNG" and f"({figure})" in report
 
     events_before, report_before = len(_events(out)), (out / "report.md").stat().st_mtime_ns
-    finished = tether("study", "configs/studies/smoke.yaml", "--out", str(out), timeout=300)
+    finished = tether("study", "configs/studies/smoke.yaml", "--out", str(out), timeout=HANG_S)
     assert finished.returncode == 0 and len(_events(out)) == events_before  # nothing ran
     assert (out / "report.md").stat().st_mtime_ns > report_before
     assert "redrew" in tether("study", "--report", str(out)).stdout
@@ -181,7 +181,7 @@ def test_a_killed_study_continues_without_training_a_cell_twice(tmp_path):
     for model in (out / "models").glob("*.pt"):
         (seeded / "models" / model.name).write_bytes(model.read_bytes())
     (seeded / "results.json").write_text((out / "results.json").read_text())
-    continued = tether("study", "configs/studies/smoke.yaml", "--out", str(seeded), timeout=300)
+    continued = tether("study", "configs/studies/smoke.yaml", "--out", str(seeded), timeout=HANG_S)
     assert "8 finished units read back" in continued.stdout
     recorded = {f"record {path.parent.parent.name} {path.stem}"
                 for path in out.glob("cells/*/tests/*.json") if "log" in json.loads(path.read_text())}

@@ -11,7 +11,7 @@ import subprocess
 import sys
 
 import pytest
-from conftest import ROOT, tether
+from conftest import HANG_S, ROOT, tether
 from PIL import Image
 
 from sim_server.animate import HOLD_LAST_S, frame_ticks
@@ -55,7 +55,7 @@ def test_eval_without_run_dir_keeps_it_under_runs(tmp_path):
     (tmp_path / "tiny.yaml").write_text("world: {max_ticks: 5}\n")
     result = subprocess.run([sys.executable, "-m", "tether", "eval", "--config", "tiny.yaml",
                              "--episodes", "1"], cwd=tmp_path, capture_output=True, text=True,
-                            timeout=120, env={**os.environ, "PYTHONPATH": str(ROOT)})
+                            timeout=HANG_S, env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert result.returncode == 0, result.stderr
     (run_dir,) = (tmp_path / "runs").glob("eval-*")
     assert json.loads((run_dir / "eval.json").read_text()) == json.loads(result.stdout)
@@ -108,7 +108,7 @@ def test_render_mp4_without_ffmpeg_says_how_to_get_it(recorded, tmp_path):
     out = tmp_path / "episode.mp4"
     result = subprocess.run(
         [sys.executable, "-m", "tether", "replay", "render", str(where / "log" / "messages.tlog"),
-         "--out", str(out)], cwd=ROOT, capture_output=True, text=True, timeout=120,
+         "--out", str(out)], cwd=ROOT, capture_output=True, text=True, timeout=HANG_S,
         env={**os.environ, "PATH": str(bare)})
     assert result.returncode == 2
     assert result.stderr.count("\n") == 1 and "ffmpeg" in result.stderr
