@@ -25,7 +25,9 @@ from learner.run_dir import ENDPOINT_FILE
 from tether.affinity import PinningError, Placement, pin, this_machine
 from tether.lifetime import ending_with_this_process
 
-ENDPOINT_WAIT_S = 60.0
+ENDPOINT_WAIT_S = 300.0
+"""How long a live learner may take to bind: it only ends a hang (a learner that exits is seen
+at once), and a learner starting on a starved machine took over 60 s."""
 SIM_EXIT_WAIT_S = 15.0
 STOP_WAIT_S = 5.0
 POLL_S = 0.05
