@@ -205,11 +205,16 @@ def test_a_methods_overlay_for_one_condition_retrains_only_that_methods_cells(tm
             for name in everyone} == dict.fromkeys(everyone, 0.0) | dict.fromkeys(FAILING, 20)
 
 
-def test_a_methods_overlay_must_name_a_condition_of_the_study(tmp_path):
-    unknown = {"dqn": {"config": str(ROOT / "configs/dqn-fast.yaml"),
-                       "conditions": {"fail75": PROGRESS}}}
-    with pytest.raises(StudyError, match=r"training\.dqn\.conditions: 'fail75' is not under "
-                                         r"conditions \(allowed: fail50, open\)"):
+@pytest.mark.parametrize(("overlay", "message"), [
+    ({"conditions": {"fail75": PROGRESS}},
+     r"training\.dqn\.conditions: 'fail75' is not under conditions \(allowed: fail50, open\)"),
+    ({"kinds": {"8r-open": PROGRESS}},
+     r"training\.dqn\.kinds: '8r-open' is not a kind any experiment trains "
+     r"\(allowed: 4r-fail50, 4r-open\)"),
+])
+def test_a_methods_overlay_must_name_a_condition_or_kind_of_the_study(overlay, message, tmp_path):
+    unknown = {"dqn": {"config": str(ROOT / "configs/dqn-fast.yaml"), **overlay}}
+    with pytest.raises(StudyError, match=message):
         prepare(tmp_path / "out", write_study_file(tmp_path / "bad.yaml",
                                                    study_data(training=unknown)))
 
@@ -234,15 +239,6 @@ def test_a_methods_overlay_for_one_kind_retrains_only_that_kinds_cells(tmp_path)
                for name, entry in gathered(out)["cells"].items()}
     assert rewards == dict.fromkeys(KEPT, 0.0) | dict.fromkeys(FAILING, 20) | {
         "dqn-8r-fail50-s0": 50, "dqn-8r-fail50-s1": 50}
-
-
-def test_a_methods_kind_overlay_must_name_a_kind_the_study_trains(tmp_path):
-    unknown = {"dqn": {"config": str(ROOT / "configs/dqn-fast.yaml"),
-                       "kinds": {"8r-open": PROGRESS}}}
-    with pytest.raises(StudyError, match=r"training\.dqn\.kinds: '8r-open' is not a kind any "
-                                         r"experiment trains \(allowed: 4r-fail50, 4r-open\)"):
-        prepare(tmp_path / "out", write_study_file(tmp_path / "bad.yaml",
-                                                   study_data(training=unknown)))
 
 
 def test_a_new_training_config_file_changes_every_cell_of_its_method(monkeypatch, finished, tmp_path):
