@@ -23,7 +23,7 @@ from learner.atomic import write_text_atomically
 from tether.study import breakdown, caveats, cost, curves, figures, findings, holding, paper_diff
 from tether.study.estimate import cell_config
 from tether.study.results import cell_dir, read_json
-from tether.study.spec import KIND_PATTERN, Cell, Study, cells
+from tether.study.spec import KIND_PATTERN, Cell, Study, cells, kind_name
 from tether.study.store import paper_numbers
 from tether.study.words import kind_words, point_words
 
@@ -203,7 +203,7 @@ def _trajectories(out: Path, study: Study, found: list[Cell], name: str, experim
         panels, chosen, radius, where = [], [], 2.0, point
         for method in study.methods:
             candidates = [r for r in rows if r["method"] == method
-                          and f"{r['train_robots']}r-{r['train_condition']}" in experiment.train
+                          and kind_name(r["train_robots"], r["train_condition"]) in experiment.train
                           and r["point"] == _with_robots(point, r["train_robots"]).name]
             if not candidates:
                 panels.append((method.upper(), []))

@@ -34,7 +34,7 @@ from learner.records import read_records
 from protocol.schema import to_dict
 from tether.evaluate import SELECTION_FILE
 from tether.study.holding import validations
-from tether.study.spec import Cell, Study, TestPoint
+from tether.study.spec import Cell, Study, TestPoint, kind_name
 from tether.study.statistics import pooled, versus
 from tether.study.store import paper_numbers
 
@@ -240,7 +240,7 @@ SEED_KEYS = ("seed", "cell", "successes", "episodes", "success_rate", "ci95_low"
 
 
 def _kind(row: dict[str, Any]) -> str:
-    return f"{row['train_robots']}r-{row['train_condition']}"
+    return kind_name(row["train_robots"], row["train_condition"])
 
 
 def training_label(cell: Cell) -> str:

@@ -24,6 +24,11 @@ KIND_PATTERN = re.compile(r"^(?P<robots>[1-9]\d*)r-(?P<condition>[a-z][a-z0-9]*)
 """A training kind names the team size and the condition: ``4r-open``, ``8r-fail50``."""
 
 
+def kind_name(robots: int, condition: str) -> str:
+    """The training kind of ``robots`` on ``condition`` (what KIND_PATTERN reads back)."""
+    return f"{robots}r-{condition}"
+
+
 @dataclass(frozen=True)
 class MethodTraining:
     """How a method's cells are trained: a `tether run` config and overrides of its keys."""
@@ -44,7 +49,7 @@ class MethodTraining:
     def overlay(self, robots: int, condition: str) -> dict[str, Any]:
         """The overrides this method's cells of ``robots`` on ``condition`` take beyond the
         recipe: the condition's overlay, then the kind's."""
-        return {**self.conditions.get(condition, {}), **self.kinds.get(f"{robots}r-{condition}", {})}
+        return {**self.conditions.get(condition, {}), **self.kinds.get(kind_name(robots, condition), {})}
 
 
 @dataclass(frozen=True)
@@ -194,7 +199,7 @@ class Cell:
 
     @property
     def kind(self) -> str:
-        return f"{self.robots}r-{self.condition}"
+        return kind_name(self.robots, self.condition)
 
     def kept_episodes(self, point: TestPoint) -> int:
         """How many of ``point``'s first test episodes are kept as message logs."""
@@ -229,6 +234,7 @@ def parse_study(data: Any, source: str = "study") -> Study:
 
 
 def _check(study: Study, source: str) -> None:
+    trained = sorted({kind for e in study.experiments.values() for kind in e.train})
     for method in study.methods:
         if method not in LEARNING_POLICIES:
             raise StudyError(f"{source}: methods: {method!r} is not a learning method "
@@ -239,7 +245,6 @@ def _check(study: Study, source: str) -> None:
             if name not in study.conditions:
                 raise StudyError(f"{source}: training.{method}.conditions: {name!r} is not under "
                                  f"conditions (allowed: {', '.join(sorted(study.conditions))})")
-        trained = sorted({kind for e in study.experiments.values() for kind in e.train})
         for kind in study.training[method].kinds:
             if kind not in trained:
                 raise StudyError(f"{source}: training.{method}.kinds: {kind!r} is not a kind "
@@ -285,7 +290,7 @@ def cells(study: Study) -> list[Cell]:
 def _cell(study: Study, method: str, robots: int, condition_name: str, seed: int, suffix: str,
           points: tuple) -> Cell:
     condition: Condition = study.conditions[condition_name]
-    name = f"{method}-{robots}r-{condition_name}{suffix}"
+    name = f"{method}-{kind_name(robots, condition_name)}{suffix}"
     training = study.training[method]
     overrides = {**study.set, **training.set, **condition.set,
                  **training.overlay(robots, condition_name),
