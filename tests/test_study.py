@@ -66,6 +66,8 @@ def test_a_cells_training_label_names_its_methods_overlay_for_its_condition():
     assert training_label(found["dqn-8r-fail50-s1"]) == "dqn-fast + algorithm.progress_reward_per_m=20"
     assert found["dqn-8r-fail50-s1"].overrides["algorithm.progress_reward_per_m"] == 20
     assert training_label(found["ddpg-4r-fail50-s0"]) == "ddpg-fast"  # the overlay is DQN's and DDQN's
+    assert training_label(found["ddqn-8r-open-s2"]) == "ddqn-fast + algorithm.progress_reward_per_m=20"
+    assert training_label(found["ddqn-4r-open-s2"]) == "ddqn-fast"  # the 8r-open overlay alone
 
 
 def test_a_training_unit_reserves_a_cpu_per_simulator_and_a_test_one_cpu():

@@ -10,12 +10,15 @@ seeds: [0, 1, 2]
 # With failures, the value-based methods learn from the progress reward too (20 per metre the
 # cylinder comes nearer the goal): DQN so trained reached its early stop at 50 % failures on
 # three of three training seeds, where the plain reward did not in 300 episodes
-# (docs/training.md, Overlays per condition).
+# (docs/training.md, Overlays per condition). DDQN on 8 robots takes it on the open arena too:
+# with it, its 8-robot cell trained with failures reached its early stop, where the open-arena
+# cell without it never validated in 300 episodes.
 training:
   dqn:  {config: configs/dqn-fast.yaml,  set: {episodes.count: 300},
          conditions: {fail50: {algorithm.progress_reward_per_m: 20}}}
   ddqn: {config: configs/ddqn-fast.yaml, set: {episodes.count: 300},
-         conditions: {fail50: {algorithm.progress_reward_per_m: 20}}}
+         conditions: {fail50: {algorithm.progress_reward_per_m: 20}},
+         kinds: {8r-open: {algorithm.progress_reward_per_m: 20}}}
   ddpg: {config: configs/ddpg-fast.yaml, set: {episodes.count: 300}}
   td3:  {config: configs/td3-fast.yaml,  set: {episodes.count: 300}}
 conditions:
