@@ -161,6 +161,8 @@ def test_a_killed_study_continues_without_training_a_cell_twice(tmp_path):
     row = next(r for r in results["rows"] if r["cell"] == "ddqn-2r-open" and r["point"] == "2r-cyl1")
     assert row["episodes"] == 4 and row["ci95_low"] <= row["success_rate"] <= row["ci95_high"]
     assert is_export(load_checkpoint(out / "models" / "ddqn-2r-fail50.pt"))  # not the checkpoint
+    run = out / "cells/ddqn-2r-open/run/checkpoints"
+    assert (run / "resume.pt").is_file() and not (run / "replay").exists()  # keep_replay: false
     point = json.loads((out / "cells/ddqn-2r-open/tests/2r-cyl1.json").read_text())
     assert point["log_matches_test"] is True and (out / point["log"]).is_file()
     assert point["provenance"]["code"]["commit"]
@@ -200,11 +202,13 @@ def test_a_failing_cell_is_retried_then_reported_while_the_rest_completes(tmp_pa
         "conditions": {"open": {}, "broken": {"set": {"checkpoint": str(tmp_path / "none.pt")}}},
         "experiments": {"e": {"train": ["2r-open", "2r-broken"], "test": [{}]}},
         "retries": 1,
+        "keep_replay": True,
     }
     study.write_text(yaml.safe_dump(data))
     out = tmp_path / "out"
     result = tether("study", str(study), "--out", str(out), timeout=STUDY_DEADLINE_S, check=False)
     assert result.returncode == 1, result.stderr
+    assert list((out / "cells/ddqn-2r-open/run/checkpoints/replay").glob("rows-*.npz"))
     assert "retry   train ddqn-2r-broken" in result.stdout
     assert "failed  train ddqn-2r-broken" in result.stdout
     failed = json.loads((out / "cells/ddqn-2r-broken/failed.json").read_text())

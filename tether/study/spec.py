@@ -175,6 +175,9 @@ class Study:
     """Environments per simulator in a test run: episodes do not depend on the batching."""
     retries: int = 2
     """A failed piece of work is tried again this many times before the study reports it."""
+    keep_replay: bool = False
+    """Keep a trained cell's replay memory (its run's last resume point, most of the run's disk)
+    for `tether run --resume` to train it on; off, it is deleted once the model is kept."""
     paper: str | None = None
     """YAML file of the paper's numbers that the report sets beside ours."""
     estimate: Estimate = field(default_factory=Estimate)

@@ -29,7 +29,7 @@ from learner.checkpoint import CheckpointError
 from learner.config import ConfigError
 from learner.provenance import provenance
 from learner.records import read_events, read_records
-from learner.run_dir import CONFIG_FILE, PROVENANCE_FILE, SUMMARY_FILE
+from learner.run_dir import CONFIG_FILE, PROVENANCE_FILE, REPLAY_DIR, SUMMARY_FILE
 from tether.evaluate import (
     BEST_FILE,
     checkpoint_overrides,
@@ -84,6 +84,8 @@ def train(out: Path, study: Study, cell: Cell) -> dict[str, Any]:
         "provenance": read_json(run_dir / PROVENANCE_FILE),
     }
     write_json(cell_dir(out, cell) / TRAINED_FILE, summary)
+    if not study.keep_replay:
+        shutil.rmtree(run_dir / REPLAY_DIR, ignore_errors=True)
     return summary
 
 
