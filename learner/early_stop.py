@@ -20,7 +20,7 @@ from pathlib import Path
 
 from learner.config import ExperimentConfig
 from learner.director import Director
-from learner.records import EventWriter, read_records
+from learner.records import EventWriter, read_events, read_records
 
 Validator = Callable[[Path, ExperimentConfig, int], dict[str, float]]
 """(checkpoint, the config it was trained with, validation episodes) -> its greedy validation's
@@ -64,3 +64,15 @@ class EarlyStop:
                               target=self.rule.validation_success)
             print(f"learner: stopping early, {model.name} reached the target "
                   f"{self.rule.validation_success:.0%}", flush=True)
+
+    def resumed_at(self, model: Path, since: int) -> None:
+        """Finish what a run stopped at checkpoint ``model`` had left undone, so that a resumed
+        run stops where an unbroken one does: stop again if the checkpoint had reached the
+        target (the run was killed before its summary), validate it if a kill cut its
+        validation short."""
+        seen = {e["event"] for e in read_events(self.run_dir)
+                if e["event"] in ("validated", "stopped_early") and e.get("model") == model.name}
+        if "stopped_early" in seen:
+            self.director.stop()
+        elif not seen:
+            self.checkpoint_written(model, since)

@@ -67,7 +67,7 @@ class RunCheckpointer:
 
     def save(self) -> None:
         finished = self.director.finished
-        model = f"episode-{finished:05d}.pt"
+        model = checkpoint_name(finished)
         self.trainer.save(self.run_dir / CHECKPOINT_DIR / model)
         replay = None
         if self.journal is not None:
@@ -85,6 +85,18 @@ class RunCheckpointer:
         self.events.write("checkpoint", episodes=finished, model=model)
         if self.early_stop is not None:
             self.early_stop.checkpoint_written(self.run_dir / CHECKPOINT_DIR / model, self.every)
+
+    def resumed(self, records: int) -> None:
+        """The run continues after its resume point at ``records`` episodes: the early stop
+        takes up that checkpoint where the stopped run left it."""
+        model = self.run_dir / CHECKPOINT_DIR / checkpoint_name(records)
+        if self.early_stop is not None and model.is_file():
+            self.early_stop.resumed_at(model, self.every)
+
+
+def checkpoint_name(episodes: int) -> str:
+    """The model checkpoint written after ``episodes`` finished episodes."""
+    return f"episode-{episodes:05d}.pt"
 
 
 def resume_run(

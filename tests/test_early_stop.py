@@ -42,6 +42,19 @@ def test_a_reachable_target_stops_at_the_first_checkpoint(tmp_path):
     assert (run_dir / "best.pt").is_file()
 
 
+def test_a_stopped_run_killed_before_its_summary_resumes_to_the_same_stop(tmp_path):
+    run_dir = tmp_path / "run"
+    tether("run", *FAST, "--run-dir", str(run_dir),
+           "--set", "training.stop_when={validation_success: 0.0, validation_episodes: 2}")
+    (run_dir / "summary.json").unlink()
+    tether("run", "--resume", str(run_dir))
+    assert len(read_records(run_dir)) == 2 and (run_dir / "summary.json").is_file()
+    assert [e["episodes"] for e in read_events(run_dir) if e["event"] == "stopped_early"] == [2]
+    assert not (run_dir / "checkpoints" / "episode-00004.pt").exists()
+    tether("run", "--resume", str(run_dir))  # a finished run resumed trains on, to its next stop
+    assert [e["episodes"] for e in read_events(run_dir) if e["event"] == "stopped_early"] == [2, 4]
+
+
 def test_validating_leaves_the_training_bit_for_bit_as_without(tmp_path):
     """One simulator (lockstep): the same records and weights with and without validations."""
     tether("run", *FAST, "--run-dir", str(tmp_path / "plain"))
@@ -60,11 +73,12 @@ def test_validating_leaves_the_training_bit_for_bit_as_without(tmp_path):
                            for name in ("plain", "validated")))
 
 
-def _early_stop(tmp_path, successes: list[bool], rate: float, mean_ticks: float = 1000.0, **rule):
+def _early_stop(tmp_path, successes: list[bool], rate: float, mean_ticks: float = 1000.0,
+                exist_ok: bool = False, **rule):
     """An EarlyStop over a run directory holding these training records, whose validation
     (faked: no processes) answers ``rate`` and ``mean_ticks``."""
     run_dir = tmp_path / "run"
-    run_dir.mkdir()
+    run_dir.mkdir(exist_ok=exist_ok)
     (run_dir / "episodes.jsonl").write_text(
         "".join(json.dumps({"success": s}) + "\n" for s in successes))
     config = load_config("configs/dqn.yaml", {"training.stop_when": rule})
@@ -120,6 +134,30 @@ def test_a_checkpoint_at_the_target_and_within_the_ticks_limit_stops(tmp_path):
     events.close()
     stopped = [e for e in read_events(tmp_path / "run") if e["event"] == "stopped_early"]
     assert [(e["model"], e["mean_ticks"]) for e in stopped] == [("episode-00004.pt", 2000.0)]
+
+
+def _before_the_kill(tmp_path, *events: tuple[str, dict]) -> None:
+    """Events that the run wrote before it was killed, at its checkpoint at episode 4."""
+    (tmp_path / "run").mkdir()
+    writer = EventWriter(tmp_path / "run")
+    for event, fields in events:
+        writer.write(event, episodes=4, model="episode-00004.pt", **fields)
+    writer.close()
+
+
+@pytest.mark.parametrize(("before", "validates", "stops"), [
+    ([("checkpoint", {})], True, True),  # killed while validating: validated now
+    ([("checkpoint", {}), ("validated", {"success_rate": 0.5})], False, False),  # trains on
+    ([("checkpoint", {}), ("validated", {"success_rate": 1.0}),  # killed before its summary
+      ("stopped_early", {"success_rate": 1.0})], False, True),
+])
+def test_a_resumed_run_takes_up_its_last_checkpoint_where_the_killed_one_left_it(
+        tmp_path, before, validates, stops):
+    _before_the_kill(tmp_path, *before)
+    stop, director, calls, events = _early_stop(tmp_path, [True] * 4, rate=1.0, exist_ok=True,
+                                                validation_success=0.9)
+    stop.resumed_at(tmp_path / "run" / "episode-00004.pt", since=4)
+    assert (len(calls) == 1) == validates and director.stopped == stops
 
 
 @pytest.mark.parametrize(("value", "words"), [
