@@ -30,7 +30,7 @@ from learner.director import Director
 from learner.early_stop import EarlyStop
 from learner.records import EventWriter
 from learner.replay_journal import ReplayJournal
-from learner.run_dir import CHECKPOINT_DIR, RESUME_FILE
+from learner.run_dir import CHECKPOINT_DIR, RESUME_FILE, SUMMARY_FILE
 from learner.trainer import TrainingController
 
 RESUME_FORMAT = 1
@@ -87,10 +87,12 @@ class RunCheckpointer:
             self.early_stop.checkpoint_written(self.run_dir / CHECKPOINT_DIR / model, self.every)
 
     def resumed(self, records: int) -> None:
-        """The run continues after its resume point at ``records`` episodes: the early stop
-        takes up that checkpoint where the stopped run left it."""
+        """The run continues after its resume point at ``records`` episodes. One that never
+        wrote its summary was killed, and the early stop takes up that checkpoint where the
+        killed run left it; one that did ended, and is resumed to train on."""
         model = self.run_dir / CHECKPOINT_DIR / checkpoint_name(records)
-        if self.early_stop is not None and model.is_file():
+        ended = (self.run_dir / SUMMARY_FILE).is_file()
+        if self.early_stop is not None and model.is_file() and not ended:
             self.early_stop.resumed_at(model, self.every)
 
 

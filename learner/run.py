@@ -100,10 +100,9 @@ def learn(config: ExperimentConfig, run_dir: Path, *, resume: bool = False,
     if resume:
         from learner.resume import resume_run
 
-        ended = (run_dir / SUMMARY_FILE).is_file()  # it ended, and is resumed to train on
         first = resume_run(run_dir, trainer=trainer, director=director, stats=stats,
                            journal=journal, events=events)
-        if checkpointer is not None and not ended:
+        if checkpointer is not None:
             checkpointer.resumed(first)
     server = LearnerServer(
         endpoints=_endpoints(config, run_dir, resume),

@@ -73,12 +73,11 @@ def test_validating_leaves_the_training_bit_for_bit_as_without(tmp_path):
                            for name in ("plain", "validated")))
 
 
-def _early_stop(tmp_path, successes: list[bool], rate: float, mean_ticks: float = 1000.0,
-                exist_ok: bool = False, **rule):
+def _early_stop(tmp_path, successes: list[bool], rate: float, mean_ticks: float = 1000.0, **rule):
     """An EarlyStop over a run directory holding these training records, whose validation
     (faked: no processes) answers ``rate`` and ``mean_ticks``."""
     run_dir = tmp_path / "run"
-    run_dir.mkdir(exist_ok=exist_ok)
+    run_dir.mkdir(exist_ok=True)  # it may hold the events of a killed run
     (run_dir / "episodes.jsonl").write_text(
         "".join(json.dumps({"success": s}) + "\n" for s in successes))
     config = load_config("configs/dqn.yaml", {"training.stop_when": rule})
@@ -154,7 +153,7 @@ def _before_the_kill(tmp_path, *events: tuple[str, dict]) -> None:
 def test_a_resumed_run_takes_up_its_last_checkpoint_where_the_killed_one_left_it(
         tmp_path, before, validates, stops):
     _before_the_kill(tmp_path, *before)
-    stop, director, calls, events = _early_stop(tmp_path, [True] * 4, rate=1.0, exist_ok=True,
+    stop, director, calls, events = _early_stop(tmp_path, [True] * 4, rate=1.0,
                                                 validation_success=0.9)
     stop.resumed_at(tmp_path / "run" / "episode-00004.pt", since=4)
     assert (len(calls) == 1) == validates and director.stopped == stops
