@@ -22,8 +22,8 @@ from typing import Any
 from learner.atomic import write_text_atomically
 from tether.study import breakdown, caveats, cost, curves, figures, findings, holding, paper_diff
 from tether.study.estimate import cell_config
-from tether.study.results import cell_dir, read_json
-from tether.study.spec import KIND_PATTERN, Cell, Study, cells, kind_name
+from tether.study.results import cell_dir, read_json, row_kind
+from tether.study.spec import KIND_PATTERN, Cell, Study, cells
 from tether.study.store import paper_numbers
 from tether.study.words import kind_words, point_words
 
@@ -203,7 +203,7 @@ def _trajectories(out: Path, study: Study, found: list[Cell], name: str, experim
         panels, chosen, radius, where = [], [], 2.0, point
         for method in study.methods:
             candidates = [r for r in rows if r["method"] == method
-                          and kind_name(r["train_robots"], r["train_condition"]) in experiment.train
+                          and row_kind(r) in experiment.train
                           and r["point"] == _with_robots(point, r["train_robots"]).name]
             if not candidates:
                 panels.append((method.upper(), []))
@@ -273,31 +273,30 @@ def _cell_table(found: list[Cell], info: dict[str, Any]) -> list[str]:
 
 
 def _provenance(results: dict[str, Any]) -> list[str]:
-    """Where each model came from: one line per code, versions and machine that trained any,
-    naming its cells, so a commit is written once however many cells it trained."""
+    """Where the report and each model came from, as a table: one row per code, versions and
+    machine that trained any, naming its cells, so a commit is written once however many cells
+    it trained."""
     trained_by: dict[str, tuple[dict[str, Any], list[str]]] = {}
     for name, entry in results["cells"].items():
         origin = (entry["training"] or {}).get("provenance")
         if origin:
             summary = {k: origin[k] for k in ("code", "versions", "machine")}
             trained_by.setdefault(json.dumps(summary, sort_keys=True), (summary, []))[1].append(name)
-    driver = results["provenance"]
-    lines = ["## Provenance", "",
-             f"This report: commit {driver['code']['commit']}"
-             + (" (uncommitted changes)" if driver["code"]["dirty"] else "")
-             + f", on {driver['machine']['cpu']} ({driver['machine']['cores']} cores).", "",
-             "The models were trained by:", ""]
-    for origin, names in trained_by.values():
-        versions = ", ".join(f"{k} {v}" for k, v in origin["versions"].items())
-        machine = origin["machine"]
-        gpu = f", GPU {machine['gpu']}" if machine.get("gpu") else ", no GPU"
-        lines.append(f"- commit {origin['code']['commit']}"
-                     + (" (uncommitted changes)" if origin["code"]["dirty"] else "")
-                     + f"; {versions}; {machine['cpu']}, {machine['cores']} cores{gpu}: "
-                     + ", ".join(names))
+    lines = ["## Provenance", "", "| what | commit | versions | machine |", "|---|---|---|---|",
+             _provenance_row("this report", results["provenance"])]
+    lines += [_provenance_row("trained " + ", ".join(names), origin)
+              for origin, names in trained_by.values()]
     if not trained_by:
-        lines.append("- no model trained yet")
+        lines.append("| no model trained yet | | | |")
     return lines + ["", "results.json keeps each cell's resolved run config and the sha256 of "
                     "the config it trained with (`cells.CELL.training.provenance`); each cell's "
                     "run directory (cells/CELL/run) its provenance.json, config.yaml and episode "
                     "records; each test point's file its own provenance."]
+
+
+def _provenance_row(what: str, origin: dict[str, Any]) -> str:
+    code, machine = origin["code"], origin["machine"]
+    commit = code["commit"] + (" (uncommitted changes)" if code["dirty"] else "")
+    versions = ", ".join(f"{k} {v}" for k, v in origin.get("versions", {}).items())
+    gpu = f"GPU {machine['gpu']}" if machine.get("gpu") else "no GPU"
+    return f"| {what} | {commit} | {versions} | {machine['cpu']}, {machine['cores']} cores, {gpu} |"

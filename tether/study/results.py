@@ -214,7 +214,7 @@ def pool_points(rows: list[dict[str, Any]],
     pooled rate and its interval over seeds and episodes, and the paper's number beside it."""
     groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
     for row in rows:
-        groups.setdefault((row["method"], _kind(row), row["point"]), []).append(row)
+        groups.setdefault((row["method"], row_kind(row), row["point"]), []).append(row)
     points = []
     for (method, kind, point), mine in groups.items():
         mine = sorted(mine, key=lambda r: r["seed"])
@@ -239,7 +239,8 @@ SEED_KEYS = ("seed", "cell", "successes", "episodes", "success_rate", "ci95_low"
 """What a pooled point keeps of each seed's row."""
 
 
-def _kind(row: dict[str, Any]) -> str:
+def row_kind(row: dict[str, Any]) -> str:
+    """The training kind of a results row's cell (``4r-open``)."""
     return kind_name(row["train_robots"], row["train_condition"])
 
 
