@@ -12,7 +12,8 @@ seeds: [0, 1, 2]
 # three of three training seeds, where the plain reward did not in 300 episodes
 # (docs/training.md, Overlays per condition). DDQN on 8 robots takes it on the open arena too:
 # with it, its 8-robot cell trained with failures reached its early stop, where the open-arena
-# cell without it never validated in 300 episodes.
+# cell without it never validated in 300 episodes. TD3 takes it on the open arena: with it, a
+# training seed on which TD3 never learned 4 robots, and an 8-robot run, reached their early stops.
 training:
   dqn:  {config: configs/dqn-fast.yaml,  set: {episodes.count: 300},
          conditions: {fail50: {algorithm.progress_reward_per_m: 20}}}
@@ -20,7 +21,8 @@ training:
          conditions: {fail50: {algorithm.progress_reward_per_m: 20}},
          kinds: {8r-open: {algorithm.progress_reward_per_m: 20}}}
   ddpg: {config: configs/ddpg-fast.yaml, set: {episodes.count: 300}}
-  td3:  {config: configs/td3-fast.yaml,  set: {episodes.count: 300}}
+  td3:  {config: configs/td3-fast.yaml,  set: {episodes.count: 300},
+         conditions: {open: {algorithm.progress_reward_per_m: 20}}}
 conditions:
   open: {}
   fail50: {failures: 0.5}
