@@ -7,20 +7,22 @@
 name: paper
 methods: [dqn, ddqn, ddpg, td3]
 seeds: [0, 1, 2]
-# With failures, the value-based methods learn from the progress reward too (20 per metre the
-# cylinder comes nearer the goal): DQN so trained reached its early stop at 50 % failures on
-# three of three training seeds, where the plain reward did not in 300 episodes
-# (docs/training.md, Overlays per condition). DDQN on 8 robots takes it on the open arena too:
-# with it, its 8-robot cell trained with failures reached its early stop, where the open-arena
-# cell without it never validated in 300 episodes. TD3 takes it on the open arena: with it, a
-# training seed on which TD3 never learned 4 robots, and an 8-robot run, reached their early stops.
+# The progress reward (20 per metre the cylinder comes nearer the goal) where the paper's reward
+# did not train, and only there (docs/training.md, Overlays per condition): the value-based
+# methods with failures (DQN so trained reached its early stop at 50 % failures on three of three
+# seeds, the paper's reward on none in 300 episodes); every method on 8 robots in the open arena
+# (each such run with it stopped early, and DQN's and DDPG's models carried 4 robots better on
+# validation seeds); and TD3 on the open arena (a seed on which TD3 never learned 4 robots
+# stopped early with it).
 training:
   dqn:  {config: configs/dqn-fast.yaml,  set: {episodes.count: 300},
-         conditions: {fail50: {algorithm.progress_reward_per_m: 20}}}
+         conditions: {fail50: {algorithm.progress_reward_per_m: 20}},
+         kinds: {8r-open: {algorithm.progress_reward_per_m: 20}}}
   ddqn: {config: configs/ddqn-fast.yaml, set: {episodes.count: 300},
          conditions: {fail50: {algorithm.progress_reward_per_m: 20}},
          kinds: {8r-open: {algorithm.progress_reward_per_m: 20}}}
-  ddpg: {config: configs/ddpg-fast.yaml, set: {episodes.count: 300}}
+  ddpg: {config: configs/ddpg-fast.yaml, set: {episodes.count: 300},
+         kinds: {8r-open: {algorithm.progress_reward_per_m: 20}}}
   td3:  {config: configs/td3-fast.yaml,  set: {episodes.count: 300},
          conditions: {open: {algorithm.progress_reward_per_m: 20}}}
 conditions:
