@@ -261,11 +261,14 @@ def test_the_provenance_writes_each_training_commit_once_with_the_cells_it_train
         trained.write_text(json.dumps(summary))
     redraw(out)
     report = (out / "report.md").read_text()
-    provenance = report.split("## Provenance")[1]
+    assert ("\n## Provenance\n\nWhere this report and each model came from: "
+            "[provenance.md](provenance.md).") in report
+    provenance = (out / "provenance.md").read_text()
     where = "torch 2 | a CPU, 2 cores, no GPU |"
     assert f"| trained dqn-4r-open-s0, dqn-4r-open-s2 | {'a' * 40} | {where}" in provenance
     assert f"| trained dqn-4r-open-s1 | {'b' * 40} | {where}" in provenance
     assert "\n| what | commit | versions | machine |\n|---|---|---|---|\n| this report | " in provenance
-    for commit in ("a" * 40, "b" * 40):  # written once, never again per cell
-        assert commit[:10] not in report.replace(commit, "", 1)
+    for commit in ("a" * 40, "b" * 40):  # written once, never again per cell, never in the report
+        assert commit[:10] not in provenance.replace(commit, "", 1)
+        assert commit[:10] not in report
     assert _results(out)["cells"]["dqn-4r-open-s1"]["training"]["provenance"]["config_sha256"] == "1" * 64

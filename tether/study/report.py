@@ -28,6 +28,9 @@ from tether.study.store import paper_numbers
 from tether.study.words import kind_words, point_words
 
 REPORT_FILE = "report.md"
+PROVENANCE_FILE = "provenance.md"
+"""The commits, versions and machines behind the report: a provenance table, kept out of the
+report's prose."""
 TRAJECTORY_SHOWN = 2
 """Successes and failures drawn per method in a trajectory figure."""
 
@@ -70,7 +73,9 @@ def write_report(out: Path, study: Study, results: dict[str, Any]) -> None:
     lines += ["## Training curves", "", *curves.training_curves(out, study, found)]
     lines += cost.table(results["cost"])
     lines += _cell_table(found, results["cells"])
-    lines += _provenance(results)
+    lines += ["## Provenance", "", f"Where this report and each model came from: "
+              f"[{PROVENANCE_FILE}]({PROVENANCE_FILE})."]
+    write_text_atomically(out / PROVENANCE_FILE, "\n".join(_provenance(study, results)) + "\n")
     write_text_atomically(out / REPORT_FILE, "\n".join(lines) + "\n")
 
 
@@ -272,7 +277,7 @@ def _cell_table(found: list[Cell], info: dict[str, Any]) -> list[str]:
     return lines + [""]
 
 
-def _provenance(results: dict[str, Any]) -> list[str]:
+def _provenance(study: Study, results: dict[str, Any]) -> list[str]:
     """Where the report and each model came from, as a table: one row per code, versions and
     machine that trained any, naming its cells, so a commit is written once however many cells
     it trained."""
@@ -282,7 +287,8 @@ def _provenance(results: dict[str, Any]) -> list[str]:
         if origin:
             summary = {k: origin[k] for k in ("code", "versions", "machine")}
             trained_by.setdefault(json.dumps(summary, sort_keys=True), (summary, []))[1].append(name)
-    lines = ["## Provenance", "", "| what | commit | versions | machine |", "|---|---|---|---|",
+    lines = [f"# Provenance of study `{study.name}`", "", "| what | commit | versions | machine |",
+             "|---|---|---|---|",
              _provenance_row("this report", results["provenance"])]
     lines += [_provenance_row("trained " + ", ".join(names), origin)
               for origin, names in trained_by.values()]
