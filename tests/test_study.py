@@ -193,6 +193,8 @@ def test_a_killed_study_continues_without_training_a_cell_twice(tmp_path):
     point = json.loads((seeded / "cells/ddqn-2r-open/tests/2r-cyl1.json").read_text())
     assert point["log_matches_test"] is None and (seeded / point["log"]).is_file()
     assert json.loads((seeded / "results.json").read_text())["rows"] == results["rows"]
+    seeded_report = (seeded / "report.md").read_text()  # the curves come from results.json
+    assert "![training curves of" in seeded_report and "No training records" not in seeded_report
 
 
 @pytest.mark.timeout(STUDY_DEADLINE_S)

@@ -4,6 +4,7 @@ directory written by hand (three seeds, no processes run)."""
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import pytest
@@ -12,10 +13,10 @@ import yaml
 from tests.conftest import ROOT
 from tether.study import caveats, findings, holding, paper_diff
 from tether.study.command import redraw
-from tether.study.results import cell_dir, model_path, wilson_interval, write_json
+from tether.study.results import cell_dir, model_path, restore, wilson_interval, write_json
 from tether.study.spec import cells
 from tether.study.statistics import pooled, versus
-from tether.study.store import paper_numbers, prepare
+from tether.study.store import load_resolved, paper_numbers, prepare
 
 pytest.importorskip("scipy")
 
@@ -200,6 +201,21 @@ def test_training_curves_are_drawn_where_records_are(study_dir):
     assert "![training curves of DQN](curves-dqn.png)" in report
     assert (study_dir / "curves-dqn.png").read_bytes()[:4] == b"\x89PNG"
     assert "No training records here for: dqn-4r-open-s0, dqn-4r-open-s1." in report
+
+
+def test_a_directory_seeded_from_results_json_draws_the_curves_it_keeps(study_dir, tmp_path):
+    kept = _results(study_dir)["cells"]["dqn-4r-open-s2"]["training"]["curve"]
+    assert kept == {"episode": list(range(300)), "success": [0] * 300, "return_mean": [-9.0] * 300}
+    seeded = tmp_path / "seeded"  # what a fresh checkout holds: results.json and the models
+    shutil.copytree(study_dir, seeded, ignore=shutil.ignore_patterns("cells", "*.png"))
+    study = load_resolved(seeded)
+    assert restore(seeded, study, cells(study)) > 0
+    redraw(seeded)
+    report = (seeded / "report.md").read_text()
+    assert "![training curves of DQN](curves-dqn.png)" in report
+    assert (seeded / "curves-dqn.png").read_bytes()[:4] == b"\x89PNG"
+    assert "No training records here for: dqn-4r-open-s0, dqn-4r-open-s1." in report
+    assert _results(seeded)["cells"]["dqn-4r-open-s2"]["training"]["curve"] == kept
 
 
 def _scalability(method: str, rates: dict[int, float], train_robots: int = 4) -> list[dict]:

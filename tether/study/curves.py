@@ -1,7 +1,7 @@
 """Training curves: per method a figure, a row per training kind, its success rate and return
 against episodes with every seed overlaid, from each cell's run records
-(``cells/CELL/run/episodes.jsonl``). A directory seeded from results.json has no run
-directories, and then there is nothing to draw."""
+(``cells/CELL/run/episodes.jsonl``) or, in a directory seeded from results.json (which keeps
+no run directories), from the curve results.json keeps of each trained cell (``curve``)."""
 
 from __future__ import annotations
 
@@ -12,13 +12,25 @@ import numpy as np
 
 from learner.records import read_records
 from tether.study.figures import pyplot
-from tether.study.results import cell_dir
+from tether.study.results import cell_dir, trained
 from tether.study.spec import Cell, Study
 from tether.study.words import kind_words
 
 WINDOW = 20
 """Episodes in the moving mean of a curve."""
 RUN_DIR = "run"
+CURVE_KEY = "curve"
+"""Where a cell's training summary keeps its curve."""
+RETURN_DECIMALS = 3
+"""A curve's returns are rounded: enough to draw them, small enough to commit 72 of them."""
+
+
+def curve(records: list[dict[str, Any]]) -> dict[str, list]:
+    """A run's per-episode success and return, in episode order, as results.json keeps them."""
+    ordered = sorted(records, key=lambda r: r["episode"])
+    return {"episode": [r["episode"] for r in ordered],
+            "success": [int(bool(r["success"])) for r in ordered],
+            "return_mean": [round(r["return_mean"], RETURN_DECIMALS) for r in ordered]}
 
 
 def training_curves(out: Path, study: Study, found: list[Cell]) -> list[str]:
@@ -26,25 +38,25 @@ def training_curves(out: Path, study: Study, found: list[Cell]) -> list[str]:
     lines, missing = [], []
     for method in study.methods:
         mine = [c for c in found if c.method == method]
-        records = {c.name: _records(out, c) for c in mine}
-        missing += [c.name for c in mine if not records[c.name]]
-        if any(records.values()):
+        found_curves = {c.name: _curve(out, c) for c in mine}
+        missing += [c.name for c in mine if not found_curves[c.name]]
+        if any(found_curves.values()):
             file = f"curves-{method}.png"
-            _draw(out / file, study, method, mine, records)
+            _draw(out / file, study, method, mine, found_curves)
             lines += [f"![training curves of {method.upper()}]({file})", ""]
     if not lines:
-        return ["No training curves: this directory holds no training records (a directory "
-                "seeded from results.json keeps no run directories).", ""]
+        return ["No training curves: this directory holds no training records, and its "
+                "results.json keeps no cell's curve.", ""]
     if missing:
         lines += [f"No training records here for: {', '.join(missing)}.", ""]
     return lines
 
 
-def _records(out: Path, cell: Cell) -> list[dict[str, Any]]:
+def _curve(out: Path, cell: Cell) -> dict[str, list] | None:
     run_dir = cell_dir(out, cell) / RUN_DIR
-    if not (run_dir / "episodes.jsonl").is_file():
-        return []
-    return sorted(read_records(run_dir), key=lambda r: r["episode"])
+    if (run_dir / "episodes.jsonl").is_file():
+        return curve(read_records(run_dir))
+    return (trained(out, cell) or {}).get(CURVE_KEY)
 
 
 def _moving_mean(values: list[float]) -> np.ndarray:
@@ -55,19 +67,19 @@ def _moving_mean(values: list[float]) -> np.ndarray:
 
 
 def _draw(path: Path, study: Study, method: str, cells: list[Cell],
-          records: dict[str, list[dict[str, Any]]]) -> None:
+          curves: dict[str, dict[str, list] | None]) -> None:
     plt = pyplot()
     kinds = list(dict.fromkeys(c.kind for c in cells))
     fig, axes = plt.subplots(len(kinds), 2, figsize=(10, 2.4 * len(kinds) + 0.8), squeeze=False)
     for (success_ax, return_ax), kind in zip(axes, kinds, strict=True):
         for cell in (c for c in cells if c.kind == kind):
-            mine = records[cell.name]
+            mine = curves[cell.name]
             if not mine:
                 continue
-            episodes = [r["episode"] + 1 for r in mine]
-            success_ax.plot(episodes, _moving_mean([float(r["success"]) for r in mine]) * 100,
+            episodes = np.asarray(mine["episode"]) + 1
+            success_ax.plot(episodes, _moving_mean(mine["success"]) * 100,
                             label=f"seed {cell.seed}", linewidth=1)
-            return_ax.plot(episodes, _moving_mean([r["return_mean"] for r in mine]),
+            return_ax.plot(episodes, _moving_mean(mine["return_mean"]),
                            label=f"seed {cell.seed}", linewidth=1)
         success_ax.set_ylim(-3, 103)
         success_ax.set_ylabel("success (%)")

@@ -188,15 +188,21 @@ def run_settings(config: ExperimentConfig) -> dict[str, Any]:
 
 def _with_run_facts(out: Path, cell: Cell,
                     training: dict[str, Any] | None) -> dict[str, Any] | None:
-    """The training summary with how many training episodes succeeded and what selection's
-    validations found (tether.study.holding), read from the run directory once (then
-    results.json keeps them, for a directory seeded without run dirs)."""
+    """The training summary with how many training episodes succeeded, the training curve
+    (tether.study.curves) and what selection's validations found (tether.study.holding), read
+    from the run directory once (then results.json keeps them, for a directory seeded without
+    run dirs)."""
     if training is None:
         return training
+    from tether.study.curves import CURVE_KEY, curve  # the curves read this module's files
+
     run_dir = cell_dir(out, cell) / "run"
     facts = {}
-    if "successful_episodes" not in training and (run_dir / "episodes.jsonl").is_file():
-        facts["successful_episodes"] = sum(bool(r["success"]) for r in read_records(run_dir))
+    wanted = {"successful_episodes", CURVE_KEY} - training.keys()
+    if wanted and (run_dir / "episodes.jsonl").is_file():
+        records = read_records(run_dir)
+        facts["successful_episodes"] = sum(bool(r["success"]) for r in records)
+        facts[CURVE_KEY] = curve(records)
     selection = None if "validations" in training else read_json(run_dir / SELECTION_FILE)
     if selection is not None:
         facts["validations"] = validations(selection["tried"])
