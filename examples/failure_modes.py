@@ -4,8 +4,9 @@
 
 The episodes are those `tether select` validates on (``--stream validation``, the run seed 0
 unless ``--run-seed``) or `tether eval` tests on (``--stream test``), in the world and episodes
-the checkpoint was trained on (as `tether select` reads them: a gate curriculum's final opening),
-and the checkpoint acts greedily, as it does there.
+the checkpoint was trained on (as `tether select` reads them: a gate curriculum's final opening)
+unless ``--robots`` or ``--failures`` change the team, and the checkpoint acts greedily, as it
+does there.
 Each episode is one of:
 - ``success``: the cylinder reached the goal;
 - ``wall``: a time-out with the cylinder's centre within ``WALL_MARGIN_M`` of the arena's border
@@ -54,6 +55,7 @@ def run_episode(algorithm, env, seed: int, gamma: float) -> dict:
     """One greedy episode: its ending, ticks, mean cylinder speed, distance left, and the live
     robots' mean reward a tick and discounted return (at ``gamma``) from the start."""
     obs, _ = env.reset(seed=seed)
+    robots = len(env.agents)
     start = env.state()
     goal, path, rewards = start[0:2], [start[2:4]], []
     success = timed_out = False
@@ -70,6 +72,7 @@ def run_episode(algorithm, env, seed: int, gamma: float) -> dict:
     travelled_m = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
     return {
         "seed": seed,
+        "robots": robots,
         "ending": classify(path, success, timed_out),
         "ticks": ticks,
         "mean_speed_cm_s": round(travelled_m / (ticks * TICK_S) * 100.0, 2),
@@ -86,12 +89,19 @@ def main() -> None:
     parser.add_argument("--stream", choices=("validation", "test"), default="validation")
     parser.add_argument("--run-seed", type=int, default=0)
     parser.add_argument("--max-ticks", type=int, default=4500)
+    parser.add_argument("--robots", type=int, help="a team of this size (default: as trained)")
+    parser.add_argument("--failures", type=float,
+                        help="up to this fraction of robots failing (default: as trained)")
     parser.add_argument("--out", type=Path, help="also write the episodes here, as JSON")
     args = parser.parse_args()
 
     algorithm = load_trained(args.checkpoint, "cpu")
     trained = from_dict(ExperimentConfig, load_checkpoint(args.checkpoint)["config"])
     episodes = trained_episodes(trained)  # what `tether select` validates on
+    if args.robots is not None:
+        episodes["robots"] = args.robots
+    if args.failures is not None:
+        episodes["failure_max_fraction"] = args.failures
     continuous = algorithm.space.action_shape != ()
     env = tether.envs.parallel_env(
         scenario=episodes["scenario"], robots=episodes["robots"], obstacles=episodes["obstacles"],

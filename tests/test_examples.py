@@ -45,11 +45,20 @@ def test_failure_modes_prints_each_greedy_episode_and_a_count(tmp_path, model):
     assert done.returncode == 0, done.stderr
     assert "result: success=0 wall=0 slow=1 failed=0 episodes=1" in done.stdout
     (episode,) = json.loads(out.read_text())["episodes"]
-    assert episode["ticks"] == 50 and episode["ending"] == "slow"
+    assert episode["ticks"] == 50 and episode["ending"] == "slow" and episode["robots"] == 4
     assert 0.0 < episode["mean_speed_cm_s"] < 10.0  # the robots' top speed is 10 cm/s
     assert -4.0 <= episode["mean_reward"] <= -1.0  # -2 + cos(theta) - mean(p), p in [0, 1]
     discounts = 0.99 ** np.arange(50)  # both fast models' gamma
     assert -4.0 * discounts.sum() <= episode["discounted_return"] <= -1.0 * discounts.sum()
+
+
+def test_failure_modes_plays_a_team_other_than_the_trained_one(tmp_path):
+    out = tmp_path / "endings.json"
+    done = subprocess.run([sys.executable, "examples/failure_modes.py", "models/dqn-fast-open-4.pt",
+                           "--episodes", "1", "--max-ticks", "20", "--robots", "6", "--out", str(out)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=HANG_S)
+    assert done.returncode == 0, done.stderr
+    assert json.loads(out.read_text())["episodes"][0]["robots"] == 6
 
 
 def test_failure_modes_tells_a_wall_from_a_slow_time_out():
