@@ -39,7 +39,7 @@ def training_curves(out: Path, study: Study, found: list[Cell]) -> list[str]:
     for method in study.methods:
         mine = [c for c in found if c.method == method]
         found_curves = {c.name: _curve(out, c) for c in mine}
-        missing += [c.name for c in mine if not found_curves[c.name]]
+        missing += [c.name for c in mine if not found_curves[c.name] and trained(out, c)]
         if any(found_curves.values()):
             file = f"curves-{method}.png"
             _draw(out / file, study, method, mine, found_curves)
