@@ -14,8 +14,10 @@ Each episode is one of:
 - ``slow``: any other time-out: the aggregate crawled, wandered or stalled in the open;
 - ``failed``: every robot failed before the end (the ``failures`` scenario).
 with its ticks, the cylinder's mean speed, the distance it had left to the goal, the robots' mean
-reward a tick and their discounted return from the start at the checkpoint's own γ: what the
-learner's values could tell this episode from a faster one.
+reward a tick and their discounted return from the start at the checkpoint's own γ (what the
+learner's values could tell this episode from a faster one), and how the live robots drove: their
+mean forward wheel speed (negative: backward) and the mean cosine of the angle from each robot to
+the goal in its own frame (1: facing it).
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from learner.config import ExperimentConfig
 from learner.seeds import episode_seed
 from learner.trainer import load_trained
 from protocol.schema import from_dict
+from sim_server.observe import GOAL_ANGLE, WHEELS
 from sim_server.physics import ARENA_HALF_LENGTH_M, ARENA_HALF_WIDTH_M, TICK_S
 from tether.evaluate import trained_episodes
 
@@ -57,11 +60,14 @@ def run_episode(algorithm, env, seed: int, gamma: float) -> dict:
     obs, _ = env.reset(seed=seed)
     robots = len(env.agents)
     start = env.state()
-    goal, path, rewards = start[0:2], [start[2:4]], []
+    goal, path, rewards, forward, facing = start[0:2], [start[2:4]], [], [], []
     success = timed_out = False
     while env.agents:
         agents = list(env.agents)
-        actions = algorithm.act(np.stack([obs[a] for a in agents]), explore=False)
+        seen = np.stack([obs[a] for a in agents])
+        forward.append(seen[:, WHEELS].mean())
+        facing.append(np.cos(seen[:, GOAL_ANGLE]).mean())
+        actions = algorithm.act(seen, explore=False)
         obs, tick_rewards, _, truncations, infos = env.step(dict(zip(agents, actions, strict=True)))
         rewards.append(np.mean(list(tick_rewards.values())))
         path.append(env.state()[2:4])
@@ -79,6 +85,8 @@ def run_episode(algorithm, env, seed: int, gamma: float) -> dict:
         "goal_distance_m": round(float(np.hypot(*(path[-1] - goal))), 2),
         "mean_reward": round(float(np.mean(rewards)), 3),
         "discounted_return": round(float(np.dot(gamma ** np.arange(ticks), rewards)), 1),
+        "wheel_forward_cm_s": round(float(np.mean(forward)), 2),
+        "facing_goal": round(float(np.mean(facing)), 2),
     }
 
 

@@ -47,6 +47,8 @@ def test_failure_modes_prints_each_greedy_episode_and_a_count(tmp_path, model):
     (episode,) = json.loads(out.read_text())["episodes"]
     assert episode["ticks"] == 50 and episode["ending"] == "slow" and episode["robots"] == 4
     assert 0.0 < episode["mean_speed_cm_s"] < 10.0  # the robots' top speed is 10 cm/s
+    assert -10.0 <= episode["wheel_forward_cm_s"] <= 10.0 and episode["wheel_forward_cm_s"] != 0.0
+    assert -1.0 <= episode["facing_goal"] <= 1.0
     assert -4.0 <= episode["mean_reward"] <= -1.0  # -2 + cos(theta) - mean(p), p in [0, 1]
     discounts = 0.99 ** np.arange(50)  # both fast models' gamma
     assert -4.0 * discounts.sum() <= episode["discounted_return"] <= -1.0 * discounts.sum()
