@@ -185,14 +185,21 @@ def test_a_killed_study_continues_without_training_a_cell_twice(tmp_path):
     for model in (out / "models").glob("*.pt"):
         (seeded / "models" / model.name).write_bytes(model.read_bytes())
     (seeded / "results.json").write_text((out / "results.json").read_text())
+    (seeded / "events.jsonl").write_text((out / "events.jsonl").read_text())
+    carried = len(_events(seeded))
     continued = tether("study", "configs/studies/smoke.yaml", "--out", str(seeded), timeout=HANG_S)
     assert "8 finished units read back" in continued.stdout
     recorded = {f"record {path.parent.parent.name} {path.stem}"
                 for path in out.glob("cells/*/tests/*.json") if "log" in json.loads(path.read_text())}
-    assert recorded and {e["unit"] for e in _events(seeded) if e["event"] == "started"} == recorded
+    started = {e["unit"] for e in _events(seeded)[carried:] if e["event"] == "started"}
+    assert recorded and started == recorded
     point = json.loads((seeded / "cells/ddqn-2r-open/tests/2r-cyl1.json").read_text())
     assert point["log_matches_test"] is None and (seeded / point["log"]).is_file()
     assert json.loads((seeded / "results.json").read_text())["rows"] == results["rows"]
+    seeded_cost = json.loads((seeded / "results.json").read_text())["cost"]["kinds"]
+    for kind in ("train", "test"):  # the copied events.jsonl carries the units' record over
+        assert seeded_cost[kind]["done"] == results["cost"]["kinds"][kind]["done"] > 0
+        assert seeded_cost[kind]["actual_s"] == results["cost"]["kinds"][kind]["actual_s"]
     seeded_report = (seeded / "report.md").read_text()  # the curves come from results.json
     assert "![training curves of" in seeded_report and "No training records" not in seeded_report
 
