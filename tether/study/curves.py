@@ -1,7 +1,7 @@
 """Training curves: per method a figure, a row per training kind, its success rate and return
-against episodes with every seed overlaid, from each cell's run records
-(``cells/CELL/run/episodes.jsonl``) or, in a directory seeded from results.json (which keeps
-no run directories), from the curve results.json keeps of each trained cell (``curve``)."""
+against episodes with every seed overlaid, from the curve results.json keeps of each trained
+cell (``training.curve``, read once from its run records by tether.study.results), so that a
+directory seeded from results.json, which keeps no run directories, draws them too."""
 
 from __future__ import annotations
 
@@ -10,15 +10,12 @@ from typing import Any
 
 import numpy as np
 
-from learner.records import read_records
 from tether.study.figures import pyplot
-from tether.study.results import cell_dir, trained
 from tether.study.spec import Cell, Study
 from tether.study.words import kind_words
 
 WINDOW = 20
 """Episodes in the moving mean of a curve."""
-RUN_DIR = "run"
 CURVE_KEY = "curve"
 """Where a cell's training summary keeps its curve."""
 RETURN_DECIMALS = 3
@@ -33,30 +30,24 @@ def curve(records: list[dict[str, Any]]) -> dict[str, list]:
             "return_mean": [round(r["return_mean"], RETURN_DECIMALS) for r in ordered]}
 
 
-def training_curves(out: Path, study: Study, found: list[Cell]) -> list[str]:
-    """Draw each method's figure; the report's lines that show them, or say why none."""
+def training_curves(out: Path, study: Study, found: list[Cell],
+                    cells: dict[str, dict[str, Any]]) -> list[str]:
+    """Draw each method's figure from results.json's ``cells``; the report's lines that show
+    them, or say why none."""
     lines, missing = [], []
     for method in study.methods:
         mine = [c for c in found if c.method == method]
-        found_curves = {c.name: _curve(out, c) for c in mine}
-        missing += [c.name for c in mine if not found_curves[c.name] and trained(out, c)]
+        found_curves = {c.name: (cells[c.name]["training"] or {}).get(CURVE_KEY) for c in mine}
+        missing += [c.name for c in mine if not found_curves[c.name] and cells[c.name]["training"]]
         if any(found_curves.values()):
             file = f"curves-{method}.png"
             _draw(out / file, study, method, mine, found_curves)
             lines += [f"![training curves of {method.upper()}]({file})", ""]
     if not lines:
-        return ["No training curves: this directory holds no training records, and its "
-                "results.json keeps no cell's curve.", ""]
+        return ["No training curves: results.json keeps no trained cell's curve.", ""]
     if missing:
         lines += [f"No training records here for: {', '.join(missing)}.", ""]
     return lines
-
-
-def _curve(out: Path, cell: Cell) -> dict[str, list] | None:
-    run_dir = cell_dir(out, cell) / RUN_DIR
-    if (run_dir / "episodes.jsonl").is_file():
-        return curve(read_records(run_dir))
-    return (trained(out, cell) or {}).get(CURVE_KEY)
 
 
 def _moving_mean(values: list[float]) -> np.ndarray:

@@ -70,7 +70,7 @@ def write_report(out: Path, study: Study, results: dict[str, Any]) -> None:
         if experiment.record_episodes:
             lines += ["", *_trajectories(out, study, found, name, experiment, results["rows"])]
         lines.append("")
-    lines += ["## Training curves", "", *curves.training_curves(out, study, found)]
+    lines += ["## Training curves", "", *curves.training_curves(out, study, found, results["cells"])]
     lines += cost.table(results["cost"])
     lines += _cell_table(found, results["cells"])
     lines += ["## Provenance", "", f"Where this report and each model came from: "
