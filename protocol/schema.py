@@ -122,6 +122,8 @@ def _union(args: tuple[Any, ...]) -> Converter:
     def union(value: Any, key: str) -> Any:
         if nullable and value is None:
             return None
+        if len(options) == 1:  # an optional value: its own error names the key
+            return options[0](value, key)
         errors = []
         for option in options:
             try:

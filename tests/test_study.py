@@ -16,6 +16,7 @@ import yaml
 
 from learner.checkpoint import load_checkpoint
 from learner.export import is_export
+from learner.records import read_records
 from tests.conftest import HANG_S, ROOT, marked_processes, tether, wait_for
 from tether.study.engine import Unit, reserved_cpus, time_left_s
 from tether.study.results import read_events, training_label, wilson_interval
@@ -100,6 +101,11 @@ def test_several_seeds_name_their_cells():
     ({"experiments": {"e": {"train": ["4r-open"], "test": [{"obstacles": 2}]}}},
      "obstacles > 0 goes with scenario: cylinders"),
     ({"test_episodes": 0}, "test_episodes and test_envs must be >= 1"),
+    ({"holdout": {"stream_seed": 0}}, "holdout.stream_seed: 0 is a training seed"),
+    ({"holdout": {"stream_seed": 7, "seeds": [3]}}, r"holdout.seeds: \[3\] are not training seeds"),
+    ({"holdout": {"stream_seed": 7, "seeds": []}}, "holdout.seeds: .* a non-empty subset"),
+    ({"holdout": {"stream_seed": 7, "episodes": 0}}, "holdout.episodes must be >= 1"),
+    ({"holdout": {"stream_seed": 7, "episode": 9}}, "^study: holdout.episode: unknown key"),
 ])
 def test_a_bad_study_file_names_the_key(change, message):
     with pytest.raises(StudyError, match=message):
@@ -203,6 +209,26 @@ def test_a_killed_study_continues_without_training_a_cell_twice(tmp_path):
     seeded_report = (seeded / "report.md").read_text()  # the curves come from results.json
     assert "![training curves of" in seeded_report and "No training records" not in seeded_report
 
+    # A held-out stream added to the study plays the tested models on it, and nothing else runs.
+    held_out = tmp_path / "held-out.yaml"
+    smoke = yaml.safe_load((ROOT / "configs/studies/smoke.yaml").read_text())
+    held_out.write_text(yaml.safe_dump(smoke | {"holdout": {"stream_seed": 7, "episodes": 3}}))
+    before = len(_events(out))
+    tether("study", str(held_out), "--out", str(out), "--only", "ddqn-2r-fail50", timeout=HANG_S)
+    started = {e["unit"] for e in _events(out)[before:] if e["event"] == "started"}
+    assert started == {"holdout ddqn-2r-fail50 2r-open", "holdout ddqn-2r-fail50 2r-open-fail50"}
+    results = json.loads((out / "results.json").read_text())
+    held = {r["point"]: r["holdout"] for r in results["rows"] if r["cell"] == "ddqn-2r-fail50"}
+    assert {h["stream_seed"] for h in held.values()} == {7}
+    assert {h["episodes"] for h in held.values()} == {3} and len(held["2r-open"]["outcomes"]) == 3
+    tests = out / "cells/ddqn-2r-fail50/tests"
+    test_seeds = {r["seed"] for r in read_records(tests / "2r-open")}
+    held_seeds = {r["seed"] for r in read_records(tests / "2r-open-holdout")}
+    assert len(held_seeds) == 3 and not held_seeds & test_seeds  # another stream
+    report = (out / "report.md").read_text()
+    assert "## The held-out stream" in report and "2 points: the held-out rate" in report
+    assert "holdout_success_rate" in (out / "results.csv").read_text().splitlines()[0]
+
 
 @pytest.mark.timeout(STUDY_DEADLINE_S)
 def test_a_failing_cell_is_retried_then_reported_while_the_rest_completes(tmp_path):
@@ -285,6 +311,27 @@ def test_a_directory_keeps_one_study(tmp_path):
     prepare(tmp_path / "out", first)
     with pytest.raises(StudyError, match="differs from this one's"):
         prepare(tmp_path / "out", second)
+
+
+def test_a_held_out_stream_added_later_continues_the_directory_and_plans_its_units(tmp_path):
+    first, later = tmp_path / "a.yaml", tmp_path / "b.yaml"
+    tiny = _tiny_study() | {"seeds": [0, 1]}
+    first.write_text(yaml.safe_dump(tiny))
+    later.write_text(yaml.safe_dump(tiny | {"holdout": {"stream_seed": 7, "episodes": 3,
+                                                         "seeds": [1]}}))
+    from tether.study.estimate import plan, plan_lines
+    from tether.study.store import prepare
+
+    prepare(tmp_path / "out", first)
+    study = prepare(tmp_path / "out", later)  # measured beside the experiment, not part of it
+    assert study.holdout.stream_seed == 7
+    found = cells(study)
+    held = [(u.cell.name, u.point.name) for u in plan(tmp_path / "out", study, found)
+            if u.kind == "holdout"]
+    assert held == [("ddqn-2r-open-s1", "2r-open")]  # seed 1's cell alone, at its one point
+    lines = plan_lines(tmp_path / "out", study, found)
+    assert "    holdout 2r-open: 3 episodes of run seed 7's validation stream" in "\n".join(lines)
+    assert "1 held-out points of 3 episodes" in lines[-1]
 
 
 def _tiny_study() -> dict:

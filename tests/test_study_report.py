@@ -13,7 +13,15 @@ import yaml
 from tests.conftest import ROOT
 from tether.study import caveats, findings, holding, paper_diff
 from tether.study.command import redraw
-from tether.study.results import cell_dir, model_path, restore, wilson_interval, write_json
+from tether.study.results import (
+    cell_dir,
+    holdout_file,
+    model_path,
+    read_json,
+    restore,
+    wilson_interval,
+    write_json,
+)
 from tether.study.spec import cells
 from tether.study.statistics import pooled, versus
 from tether.study.store import load_resolved, paper_numbers, prepare
@@ -47,15 +55,17 @@ def study_dir(tmp_path_factory) -> Path:
     return out
 
 
-def fabricated(root: Path, experiments: dict, counts: dict[str, tuple[int, ...]]) -> Path:
+def fabricated(root: Path, experiments: dict, counts: dict[str, tuple[int, ...]],
+               **more: object) -> Path:
     """A study directory of DQN on three seeds, trained and tested by hand (no processes run):
-    ``counts`` gives each test point's successes of 500 per seed. Returns the directory."""
+    ``counts`` gives each test point's successes of 500 per seed, ``more`` further keys of the
+    study file. Returns the directory."""
     study_file = root / "study.yaml"
     study_file.write_text(yaml.safe_dump({
         "name": "by-hand", "methods": ["dqn"], "seeds": [0, 1, 2],
         "training": {"dqn": {"config": str(ROOT / "configs/dqn-fast.yaml"),
                              "set": {"episodes.count": 300}}},
-        "conditions": {"open": {}}, "experiments": experiments, "paper": str(PAPER_FILE),
+        "conditions": {"open": {}}, "experiments": experiments, "paper": str(PAPER_FILE), **more,
     }))
     out = root / "out"
     study = prepare(out, study_file)
@@ -288,3 +298,40 @@ def test_the_provenance_writes_each_training_commit_once_with_the_cells_it_train
         assert commit[:10] not in provenance.replace(commit, "", 1)
         assert commit[:10] not in report
     assert _results(out)["cells"]["dqn-4r-open-s1"]["training"]["provenance"]["config_sha256"] == "1" * 64
+
+
+def test_the_held_out_stream_stands_beside_each_test_and_survives_a_fresh_checkout(tmp_path):
+    out = fabricated(tmp_path, {"obstacles": {"train": ["4r-open"], "test": [
+        {"scenario": "cylinders", "obstacles": 2}, {"scenario": "cylinders", "obstacles": 4}]}},
+        COUNTS, holdout={"stream_seed": 7, "episodes": 100})
+    study = load_resolved(out)
+    first = cells(study)[0]
+    assert [c.seed for c in cells(study) if c.held_out(study)] == [0]
+    for point, successes in zip((p for p, _, _ in first.points), (90, 30), strict=True):
+        write_json(holdout_file(out, first, point), {
+            "stream_seed": 7, "episodes": 100, "successes": successes,
+            "success_rate": successes / 100, "mean_ticks": 2000.0, "wall_s": 3.0,
+            "outcomes": "1" * successes + "0" * (100 - successes)})
+    stale = cells(study)[1]  # another stream: not the measurement this study asks for
+    write_json(holdout_file(out, stale, first.points[0][0]), {
+        "stream_seed": 8, "episodes": 100, "successes": 1, "success_rate": 0.01})
+    redraw(out)
+    rows = {(r["cell"], r["point"]): r for r in _results(out)["rows"]}
+    assert rows[("dqn-4r-open-s0", "4r-cyl2")]["holdout"]["successes"] == 90
+    assert rows[("dqn-4r-open-s1", "4r-cyl2")]["holdout"] is None
+    report = (out / "report.md").read_text()
+    # Seed 0 tests at 450 / 500 and 100 / 500; held out at 90 / 100 and 30 / 100.
+    low, high = (100 * x for x in wilson_interval(90, 100))
+    assert f"| 90.0 % [{low:.1f}, {high:.1f}] | +0.0 |" in report
+    assert "2 points: the held-out rate lies inside the test rate's interval at 1; " \
+           "held-out − test has median +5.0 points, from +0.0 to +10.0." in report
+
+    seeded = tmp_path / "seeded"  # what a fresh checkout holds: results.json and the models
+    shutil.copytree(out, seeded, ignore=shutil.ignore_patterns("cells", "*.png"))
+    study = load_resolved(seeded)
+    assert restore(seeded, study, cells(study)) > 0
+    restored = read_json(holdout_file(seeded, first, first.points[0][0]))
+    assert restored["successes"] == 90 and restored["restored_from"] == "results.json"
+    redraw(seeded)
+    again = {(r["cell"], r["point"]): r["holdout"] for r in _results(seeded)["rows"]}
+    assert again == {key: row["holdout"] for key, row in rows.items()}

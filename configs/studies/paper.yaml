@@ -37,6 +37,10 @@ conditions:
 selection: {episodes: 20, every: 2}
 test_episodes: 500
 test_envs: 64
+# Every seed-0 model once more at each of its points, on 100 episodes that no cell's training,
+# selection or probe played: the validation stream of run seed 31 (docs/study.md, The held-out
+# stream).
+holdout: {stream_seed: 31, episodes: 100, seeds: [0]}
 retries: 2
 paper: configs/studies/paper-numbers.yaml
 experiments:

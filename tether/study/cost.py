@@ -13,11 +13,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from tether.study.estimate import hours, measured_scale, plan, spent, wall_s
-from tether.study.results import read_events, tested, trained
+from tether.study.estimate import Planned, hours, measured_scale, plan, spent, wall_s
+from tether.study.results import held_out, read_events, tested, trained
 from tether.study.spec import Cell, Study
 
-KINDS = ("train", "test", "record")
+KINDS = ("train", "test", "record", "holdout")
 ENDS = ("done", "retry", "failed")
 """Events that end a unit's run."""
 
@@ -25,8 +25,7 @@ ENDS = ("done", "retry", "failed")
 def cost(out: Path, study: Study, found: list[Cell], cpus: int) -> dict[str, Any]:
     """The ``cost`` section of results.json for study directory ``out`` on ``cpus`` CPUs."""
     units = plan(out, study, found)
-    left = [u for u in units if (trained(out, u.cell) if u.point is None
-                                 else tested(out, u.cell, u.point)) is None]
+    left = [u for u in units if not made(out, study, u)]
     sums = spent(out, out, study, found)
     scale = measured_scale(out, out, study, found)
     kinds = {}
@@ -39,6 +38,15 @@ def cost(out: Path, study: Study, found: list[Cell], cpus: int) -> dict[str, Any
     span, busy = wall_time(read_events(out))
     return {"cpus": cpus, "kinds": kinds, "span_s": span, "busy_s": busy,
             "plan_wall_s": wall_s(units, cpus), "left_wall_s": wall_s(left, cpus, scale)}
+
+
+def made(out: Path, study: Study, unit: Planned) -> bool:
+    """Whether study directory ``out`` holds what the planned unit makes."""
+    if unit.point is None:
+        return trained(out, unit.cell) is not None
+    if unit.kind == "holdout":
+        return held_out(out, study, unit.cell, unit.point) is not None
+    return tested(out, unit.cell, unit.point) is not None
 
 
 def wall_time(events: list[dict[str, Any]]) -> tuple[float, float]:

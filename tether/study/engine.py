@@ -27,6 +27,8 @@ from tether.study.results import (
     cell_dir,
     failure,
     gather,
+    held_out,
+    point_done,
     read_events,
     restore,
     tested,
@@ -50,17 +52,18 @@ not the unit's: it does not count against the study's ``retries``)."""
 
 @dataclass(frozen=True)
 class Unit:
-    """One piece of work: train a cell, test it at one point, or only record a tested point's
-    first episodes (tether.study.units)."""
+    """One piece of work: train a cell, test it at one point, record a tested point's first
+    episodes alone, or play the model at a point on the held-out stream (tether.study.units)."""
 
     cell: Cell
     point: TestPoint | None = None
     attempt: int = 0
-    record_only: bool = False
+    work: str = "test"
+    """At a point: ``test``, ``record`` or ``holdout``."""
 
     @property
     def kind(self) -> str:
-        return "train" if self.point is None else "record" if self.record_only else "test"
+        return "train" if self.point is None else self.work
 
     @property
     def label(self) -> str:
@@ -189,7 +192,9 @@ class _Driver:
             if result is None:
                 self.waiting.append(Unit(cell, point))
             elif record and not (result.get("log") and (self.out / result["log"]).is_file()):
-                self.waiting.append(Unit(cell, point, record_only=True))  # read back, no episodes
+                self.waiting.append(Unit(cell, point, work="record"))  # read back, no episodes
+            if cell.held_out(self.study) and held_out(self.out, self.study, cell, point) is None:
+                self.waiting.append(Unit(cell, point, work="holdout"))  # apart from the test
 
     def _fill(self) -> bool:
         """Submit waiting units, tests first and in cell order, while they fit; False once
@@ -241,7 +246,7 @@ class _Driver:
 
     def _cell_complete(self, cell: Cell) -> bool:
         return trained(self.out, cell) is not None and all(
-            tested(self.out, cell, point) is not None for point, _, _ in cell.points)
+            point_done(self.out, self.study, cell, point) for point, _, _ in cell.points)
 
     def _show_progress(self) -> None:
         started = self._started_units()
@@ -251,7 +256,7 @@ class _Driver:
                    if self._cell_complete(c) and c.name not in running | queued)
         failed = sum(1 for c in self.cells if failure(self.out, c))
         scale = measured_scale(self.out, self.out, self.study, self.cells)
-        cpu_s = sum(time_left_s(estimate_s(self.out, self.study, u.cell, u.point, u.record_only)
+        cpu_s = sum(time_left_s(estimate_s(self.out, self.study, u.cell, u.point, u.work)
                                 * scale.get(u.kind, 1.0), started.get(u.event_name)) * self._cpus(u)
                     for u in [*self.pending.values(), *self.waiting])
         print(f"study {self.study.name}: cells {done} done, {len(running)} running, "

@@ -25,15 +25,16 @@ newly added algorithm): TD3's, the slowest of the four, so that such a plan errs
 
 
 def estimate_s(root: Path, study: Study, cell: Cell, point: TestPoint | None,
-               record_only: bool = False) -> float:
-    """Seconds to train and select ``cell`` (``point`` None), to test it at ``point``, or with
-    ``record_only`` to record the point's kept episodes alone; training configs are read
-    relative to ``root``."""
+               work: str = "test") -> float:
+    """Seconds to train and select ``cell`` (``point`` None), or at ``point`` to do ``work``:
+    test it, record the point's kept episodes alone, or play its held-out stream; training
+    configs are read relative to ``root``."""
     config = cell_config(root, cell)
     rates = study.estimate
     episode_ticks = config.world.max_ticks * rates.episode_length
     if point is not None:
-        episodes = cell.kept_episodes(point) if record_only else study.test_episodes
+        episodes = {"test": study.test_episodes, "record": cell.kept_episodes(point),
+                    "holdout": study.holdout.episodes if study.holdout else 0}[work]
         robot_ticks = episodes * episode_ticks * point.robots
         return rates.launch_s + robot_ticks / rates.test_robot_ticks_per_s
     trained = expected_episodes(study, config)
@@ -77,7 +78,7 @@ def _load(path: Path, version: int | None, overrides: str) -> ExperimentConfig:
 
 
 def spent(out: Path, root: Path, study: Study, found: list[Cell]) -> dict[str, tuple[int, float, float]]:
-    """Per kind of unit (``train``, ``test``, ``record``) done in study directory ``out``: how
+    """Per kind of unit (``train``, ``test``, ``record``, ``holdout``) done in study directory ``out``: how
     many, their summed wall seconds (events.jsonl) and what the model estimates for them."""
     by_name = {cell.name: cell for cell in found}
     sums: dict[str, tuple[int, float, float]] = {}
@@ -89,7 +90,7 @@ def spent(out: Path, root: Path, study: Study, found: list[Cell]) -> dict[str, t
             continue
         units, actual, estimated = sums.get(kind, (0, 0.0, 0.0))
         sums[kind] = (units + 1, actual + event["wall_s"],
-                      estimated + estimate_s(root, study, cell, target, kind == "record"))
+                      estimated + estimate_s(root, study, cell, target, kind))
     return sums
 
 
@@ -119,16 +120,24 @@ class Planned:
     """The model's estimate, from the study file's rates alone."""
     cpus: int
     """CPUs the unit reserves."""
+    work: str = "test"
+    """At a point: ``test`` or ``holdout``."""
 
     @property
     def kind(self) -> str:
-        return "train" if self.point is None else "test"
+        return "train" if self.point is None else self.work
 
 
 def plan(root: Path, study: Study, found: list[Cell]) -> list[Planned]:
-    """Every cell's training and every test point, estimated."""
-    return [Planned(cell, point, estimate_s(root, study, cell, point), unit_cpus(root, cell, point))
-            for cell in found for point in (None, *(p for p, _, _ in cell.points))]
+    """Every cell's training, every test point and, for the cells the study holds out, every
+    point's held-out stream, estimated."""
+    def planned(cell: Cell, point: TestPoint | None, work: str = "test") -> Planned:
+        return Planned(cell, point, estimate_s(root, study, cell, point, work),
+                       unit_cpus(root, cell, point), work)
+
+    return [unit for cell in found for unit in (
+        planned(cell, None), *(planned(cell, p) for p, _, _ in cell.points),
+        *(planned(cell, p, "holdout") for p, _, _ in cell.points if cell.held_out(study)))]
 
 
 def wall_s(units: list[Planned], cpus: int, scale: dict[str, float] | None = None) -> float:
@@ -144,7 +153,7 @@ def plan_lines(root: Path, study: Study, found: list[Cell], scale: dict[str, flo
     by ``scale`` (``measured_scale``) where given, and the wall time on ``cpus`` CPUs."""
     scale = scale or {}
     units = plan(root, study, found)
-    lines, totals = [], {"train": 0.0, "test": 0.0}
+    lines, totals = [], {"train": 0.0, "test": 0.0, "holdout": 0.0}
     for unit in units:
         seconds = unit.seconds * scale.get(unit.kind, 1.0)
         totals[unit.kind] += seconds
@@ -155,17 +164,25 @@ def plan_lines(root: Path, study: Study, found: list[Cell], scale: dict[str, flo
             lines.append(f"{unit.cell.name}: train {config.episodes.count} episodes{planned} "
                          f"with {unit.cell.training.config} ({hours(seconds)})")
             continue
+        if unit.kind == "holdout":
+            lines.append(f"    holdout {unit.point.name}: {study.holdout.episodes} episodes of run "
+                         f"seed {study.holdout.stream_seed}'s validation stream ({hours(seconds)})")
+            continue
         experiments, record = next((e, r) for p, e, r in unit.cell.points if p == unit.point)
         kept = f", {record} kept as message logs" if record else ""
         lines.append(f"    test {unit.point.name}: {study.test_episodes} episodes{kept} "
                      f"[{', '.join(experiments)}] ({hours(seconds)})")
     points = sum(len(c.points) for c in found)
+    held = sum(u.kind == "holdout" for u in units)
+    holdouts = (f", {held} held-out points of {study.holdout.episodes} episodes "
+                f"({hours(totals['holdout'])})" if held else "")
     basis = ("the study file's `estimate:` rates" if not scale else "the study file's `estimate:` "
              "rates, rescaled by the units already done there: " + ", ".join(
                  f"{kind} x{factor:.2f}" for kind, factor in sorted(scale.items())))
     lines.append(f"{len(found)} training cells, {points} test points, "
                  f"{points * study.test_episodes:,} test episodes; estimated {hours(totals['train'])} "
-                 f"of training and {hours(totals['test'])} of tests on one learner+simulator pair "
+                 f"of training and {hours(totals['test'])} of tests{holdouts} on one "
+                 "learner+simulator pair "
                  f"({basis}); about {hours(wall_s(units, cpus, scale))} of wall time on {cpus} CPUs, "
                  "each unit weighed by the CPUs it reserves")
     return lines

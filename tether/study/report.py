@@ -20,12 +20,22 @@ from pathlib import Path
 from typing import Any
 
 from learner.atomic import write_text_atomically
-from tether.study import breakdown, caveats, cost, curves, figures, findings, holding, paper_diff
+from tether.study import (
+    breakdown,
+    caveats,
+    cost,
+    curves,
+    figures,
+    findings,
+    heldout,
+    holding,
+    paper_diff,
+)
 from tether.study.estimate import cell_config
 from tether.study.results import cell_dir, read_json, row_kind
 from tether.study.spec import KIND_PATTERN, Cell, Study, cells
 from tether.study.store import paper_numbers
-from tether.study.words import kind_words, point_words
+from tether.study.words import kind_words, percent, point_words
 
 REPORT_FILE = "report.md"
 PROVENANCE_FILE = "provenance.md"
@@ -70,6 +80,7 @@ def write_report(out: Path, study: Study, results: dict[str, Any]) -> None:
         if experiment.record_episodes:
             lines += ["", *_trajectories(out, study, found, name, experiment, results["rows"])]
         lines.append("")
+    lines += heldout.table(study, found, results["rows"])
     lines += ["## Training curves", "", *curves.training_curves(out, study, found, results["cells"])]
     lines += cost.table(results["cost"])
     lines += _cell_table(found, results["cells"])
@@ -96,12 +107,8 @@ def _progress(found: list[Cell], results: dict[str, Any]) -> str:
             f"done.")
 
 
-def _pct(rate: float, low: float, high: float) -> str:
-    return f"{rate * 100:.1f} % [{low * 100:.1f}, {high * 100:.1f}]"
-
-
 def _rate(row: dict[str, Any] | None) -> str:
-    return "not run yet" if row is None else _pct(row["success_rate"], row["ci95_low"], row["ci95_high"])
+    return "not run yet" if row is None else percent(row["success_rate"], row["ci95_low"], row["ci95_high"])
 
 
 def _table(study: Study, found: list[Cell], name: str, experiment: Any,
@@ -126,7 +133,7 @@ def _table(study: Study, found: list[Cell], name: str, experiment: Any,
                 out.append("failed" if failed else _rate(row))
             pool = pooled.get((method, kind, point.name))
             out.append("not run yet" if pool is None else
-                       _pct(pool["success_rate"], pool["ci95_low"], pool["ci95_high"]))
+                       percent(pool["success_rate"], pool["ci95_low"], pool["ci95_high"]))
             if with_paper:
                 value = pool["paper"] if pool else None
                 out += (["—", "—", "—"] if value is None or pool is None else

@@ -45,6 +45,11 @@ FAILED_FILE = "failed.json"
 TESTS_DIR = "tests"
 RESULTS_JSON = "results.json"
 RESULTS_CSV = "results.csv"
+HOLDOUT_KEY = "holdout"
+"""A results row's held-out measurement (Study.holdout), where it has one."""
+HOLDOUT_FIELDS = ("stream_seed", "episodes", "successes", "success_rate", "mean_ticks", "wall_s",
+                  "provenance", "outcomes")
+"""What a held-out measurement keeps (its file, less where it was restored from)."""
 EVENTS_FILE = "events.jsonl"
 """When each unit started, finished, was retried or failed (tether.study.engine)."""
 Z_95 = 1.959963984540054
@@ -56,7 +61,8 @@ CSV_COLUMNS = (
     "experiments", "test_robots", "scenario", "obstacles", "gate_opening_m", "failures",
     "episodes", "successes", "success_rate", "ci95_low", "ci95_high", "mean_ticks",
     "test_wall_s", "training_wall_s", "training_env_ticks", "training_episodes",
-    "selected_checkpoint",
+    "selected_checkpoint", "holdout_stream_seed", "holdout_episodes", "holdout_successes",
+    "holdout_success_rate",
 )
 
 
@@ -83,6 +89,10 @@ def model_path(out: Path, cell: Cell | str) -> Path:
 
 def point_file(out: Path, cell: Cell, point: TestPoint) -> Path:
     return cell_dir(out, cell) / TESTS_DIR / f"{point.name}.json"
+
+
+def holdout_file(out: Path, cell: Cell, point: TestPoint) -> Path:
+    return cell_dir(out, cell) / TESTS_DIR / f"{point.name}-{HOLDOUT_KEY}.json"
 
 
 def test_run_dir(out: Path, cell: Cell, point: TestPoint) -> Path:
@@ -160,7 +170,8 @@ def gather(out: Path, study: Study, found: list[Cell]) -> dict[str, Any]:
             if result is not None:
                 if result.get("outcomes") is None:  # a point tested before its file kept them
                     result["outcomes"] = outcomes(test_run_dir(out, cell, point))
-                rows.append(_row(cell, point, experiments, training, result))
+                rows.append(_row(cell, point, experiments, training, result,
+                                 held_out(out, study, cell, point)))
     from tether.study.cost import cost  # cost reads this module's unit files
 
     origin = provenance()
@@ -260,7 +271,8 @@ def training_label(cell: Cell) -> str:
 
 
 def _row(cell: Cell, point: TestPoint, experiments: tuple[str, ...],
-         training: dict[str, Any] | None, result: dict[str, Any]) -> dict[str, Any]:
+         training: dict[str, Any] | None, result: dict[str, Any],
+         held: dict[str, Any] | None) -> dict[str, Any]:
     low, high = wilson_interval(result["successes"], result["episodes"])
     training = training or {}
     return {
@@ -279,7 +291,25 @@ def _row(cell: Cell, point: TestPoint, experiments: tuple[str, ...],
         "training_episodes": training.get("episodes"),
         "selected_checkpoint": training.get("selected_checkpoint"),
         "test_provenance": result.get("provenance"), "outcomes": result["outcomes"],
+        HOLDOUT_KEY: held,
     }
+
+
+def held_out(out: Path, study: Study, cell: Cell, point: TestPoint) -> dict[str, Any] | None:
+    """The cell's held-out measurement at ``point`` as the study asks for it now, or None while
+    there is none (one of another stream or length counts as none)."""
+    plan, mine = study.holdout, read_json(holdout_file(out, cell, point))
+    if plan is None or mine is None:
+        return None
+    if (mine["stream_seed"], mine["episodes"]) != (plan.stream_seed, plan.episodes):
+        return None
+    return {key: mine.get(key) for key in HOLDOUT_FIELDS}
+
+
+def point_done(out: Path, study: Study, cell: Cell, point: TestPoint) -> bool:
+    """Whether the cell is tested at ``point`` and, where the study asks it, held out there."""
+    return tested(out, cell, point) is not None and (
+        not cell.held_out(study) or held_out(out, study, cell, point) is not None)
 
 
 def restore(out: Path, study: Study, found: list[Cell]) -> int:
@@ -307,6 +337,10 @@ def restore(out: Path, study: Study, found: list[Cell]) -> int:
                     "wall_s": row["test_wall_s"], "provenance": row.get("test_provenance"),
                     "outcomes": row.get("outcomes"), "restored_from": RESULTS_JSON})
                 written += 1
+            held = row.get(HOLDOUT_KEY)
+            if point is not None and held and read_json(holdout_file(out, cell, point)) is None:
+                write_json(holdout_file(out, cell, point), held | {"restored_from": RESULTS_JSON})
+                written += 1
     return written
 
 
@@ -329,5 +363,6 @@ def write_results(out: Path, results: dict[str, Any]) -> None:
                             lineterminator="\n")
     writer.writeheader()
     for row in results["rows"]:
-        writer.writerow(row | {"experiments": ";".join(row["experiments"])})
+        held = {f"{HOLDOUT_KEY}_{key}": value for key, value in (row.get(HOLDOUT_KEY) or {}).items()}
+        writer.writerow(row | held | {"experiments": ";".join(row["experiments"])})
     write_text_atomically(out / RESULTS_CSV, text.getvalue())

@@ -131,6 +131,22 @@ class Selection:
 
 
 @dataclass(frozen=True)
+class Holdout:
+    """A second measurement of the models, on episodes no run of the study ever saw: the
+    validation stream of a run seed the study does not train with. Training validates (early
+    stop) and selection chooses on each cell's own seed's stream, and a recipe is tuned on
+    streams of seeds outside the study; a stream kept out of all of them tells whether the test
+    seeds flatter the models (docs/study.md, The held-out stream)."""
+
+    stream_seed: int
+    """The run seed whose validation stream the models play: not one of the study's ``seeds``."""
+    episodes: int = 100
+    """Episodes per test point."""
+    seeds: tuple[int, ...] = (0,)
+    """The training seeds whose cells are measured so: a subset of the study's ``seeds``."""
+
+
+@dataclass(frozen=True)
 class Estimate:
     """Reference rates for `--dry-run`'s cost estimate, until the study's own finished cells
     give measured ones (docs/study.md says where they were measured)."""
@@ -180,6 +196,8 @@ class Study:
     for `tether run --resume` to train it on; off, it is deleted once the model is kept."""
     paper: str | None = None
     """YAML file of the paper's numbers that the report sets beside ours."""
+    holdout: Holdout | None = None
+    """Also play these cells' models at every test point on a stream nobody tuned on."""
     estimate: Estimate = field(default_factory=Estimate)
 
 
@@ -203,6 +221,10 @@ class Cell:
     @property
     def kind(self) -> str:
         return kind_name(self.robots, self.condition)
+
+    def held_out(self, study: Study) -> bool:
+        """Whether the study measures this cell on its held-out stream too."""
+        return study.holdout is not None and self.seed in study.holdout.seeds
 
     def kept_episodes(self, point: TestPoint) -> int:
         """How many of ``point``'s first test episodes are kept as message logs."""
@@ -266,6 +288,21 @@ def _check(study: Study, source: str) -> None:
         raise StudyError(f"{source}: test_episodes and test_envs must be >= 1, retries >= 0")
     if not study.seeds:
         raise StudyError(f"{source}: seeds: at least one")
+    if study.holdout is not None:
+        _check_holdout(study.holdout, study.seeds, source)
+
+
+def _check_holdout(holdout: Holdout, seeds: tuple[int, ...], source: str) -> None:
+    allowed = ", ".join(map(str, seeds))
+    if holdout.stream_seed in seeds:
+        raise StudyError(f"{source}: holdout.stream_seed: {holdout.stream_seed} is a training "
+                         f"seed of the study, whose cells validate on its stream (seeds: {allowed})")
+    unknown = sorted(set(holdout.seeds) - set(seeds))
+    if unknown or not holdout.seeds:
+        raise StudyError(f"{source}: holdout.seeds: {unknown or '[]'} are not training seeds of "
+                         f"the study (allowed: a non-empty subset of {allowed})")
+    if holdout.episodes < 1:
+        raise StudyError(f"{source}: holdout.episodes must be >= 1, got {holdout.episodes}")
 
 
 def cells(study: Study) -> list[Cell]:

@@ -101,10 +101,17 @@ def _read(path: Path, key: str) -> str:
 
 def differing(out: Path, files: dict[str, str]) -> list[str]:
     """The files ``out`` holds that differ from ``files``. A directory keeps one study:
-    continuing it with a changed file would mix two. The paper's numbers and text are not part
-    of the experiment, so a newer copy replaces them."""
+    continuing it with a changed file would mix two. The paper's numbers and text, and the
+    held-out stream the models are also played on, are not part of the experiment (nothing
+    trains or tests by them), so a newer copy replaces them."""
     return [name for name, text in files.items() if name != PAPER_FILE and (out / name).is_file()
-            and parse_yaml((out / name).read_text()) != parse_yaml(text)]
+            and _experiment(name, (out / name).read_text()) != _experiment(name, text)]
+
+
+def _experiment(name: str, text: str) -> Any:
+    """What of a kept file makes the experiment: all of it, but the study file's ``holdout``."""
+    data = parse_yaml(text)
+    return {k: v for k, v in data.items() if k != "holdout"} if name == STUDY_FILE else data
 
 
 def another_study(out: Path, name: str, advice: str, how: str = "") -> StudyError:

@@ -9,7 +9,9 @@ A unit is what a researcher would run by hand, and the engine only places units:
   an experiment draws trajectories, the first episodes again with message logs (the same seeds,
   so the same episodes: the unit checks that they end the same way);
 - ``record``: those message logs alone, for a point whose result was read back from a
-  committed results.json without its episodes.
+  committed results.json without its episodes;
+- ``holdout``: for a cell the study measures on its held-out stream (``holdout:``), the model
+  at the point on that stream, beside the test: its own file, so it and the test run apart.
 
 A unit's result is its file (tether.study.results), written last and atomically, so a unit
 killed at any moment is simply run again.
@@ -45,6 +47,7 @@ from tether.study.results import (
     TESTS_DIR,
     TRAINED_FILE,
     cell_dir,
+    holdout_file,
     model_path,
     outcomes,
     point_file,
@@ -122,6 +125,25 @@ def test(out: Path, study: Study, cell: Cell, point: TestPoint, kept: int) -> di
     return result
 
 
+def holdout(out: Path, study: Study, cell: Cell, point: TestPoint, kept: int) -> dict[str, Any]:
+    """The cell's model at ``point`` on the validation stream of the study's held-out run seed."""
+    if not cell.held_out(study):
+        raise ConfigError(f"the study measures no held-out stream of {cell.name}")
+    plan = study.holdout
+    started = time.monotonic()
+    run_dir = _fresh(holdout_file(out, cell, point).with_suffix(""))
+    summary = evaluate_checkpoint(model_path(out, cell), cell_config(out, cell).world,
+                                  _test_episodes(point), plan.episodes, "validation", run_dir,
+                                  seed=plan.stream_seed,
+                                  **{"sims.envs": min(study.test_envs, plan.episodes)})
+    result = {"stream_seed": plan.stream_seed,
+              **{key: summary[key] for key in ("episodes", "successes", "success_rate", "mean_ticks")},
+              "wall_s": round(time.monotonic() - started, 1), "provenance": provenance(),
+              "outcomes": outcomes(run_dir)}
+    write_json(holdout_file(out, cell, point), result)
+    return result
+
+
 def record(out: Path, study: Study, cell: Cell, point: TestPoint, count: int) -> dict[str, Any]:
     """Keep message logs of the first ``count`` test episodes of a point tested elsewhere: a
     directory seeded from results.json holds the point's figures but not its episodes. The
@@ -161,10 +183,14 @@ def _fresh(run_dir: Path) -> Path:
     return run_dir
 
 
+POINT_UNITS = {"test": test, "record": record, "holdout": holdout}
+"""The kinds of unit done at one test point, and what does each."""
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m tether.study.units", description=__doc__)
     parser.add_argument("out", type=Path, help="the study directory")
-    parser.add_argument("unit", choices=["train", "test", "record"])
+    parser.add_argument("unit", choices=["train", *POINT_UNITS])
     parser.add_argument("cell")
     parser.add_argument("point", nargs="?", help="test: the test point's name")
     args = parser.parse_args(argv)
@@ -179,7 +205,7 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         for point, _, kept in cell.points:
             if point.name == args.point:
-                (record if args.unit == "record" else test)(args.out, study, cell, point, kept)
+                POINT_UNITS[args.unit](args.out, study, cell, point, kept)
                 return 0
     except (LaunchError, ConfigError, StorageError, CheckpointError, OSError) as err:
         print(f"tether study: {' '.join(sys.argv[2:] if argv is None else argv[1:])}: {err}",

@@ -22,3 +22,8 @@ def point_words(point: TestPoint) -> str:
     """``4r-gate4`` → "4 robots, a gate 4 m wide"."""
     failing = f", up to {point.failures * 100:g} % failing" if point.failures else ""
     return f"{point.robots} robots, {point.settings().words()}{failing}"
+
+
+def percent(rate: float, low: float, high: float) -> str:
+    """A rate and its interval: "92.4 % [89.7, 94.4]"."""
+    return f"{rate * 100:.1f} % [{low * 100:.1f}, {high * 100:.1f}]"
