@@ -12,9 +12,9 @@ seeds: [0, 1, 2]
 # methods with failures (DQN so trained reached its early stop at 50 % failures on three of three
 # seeds, the paper's reward on none in 300 episodes); every method on 8 robots in the open arena
 # (each such run with it stopped early, and DQN's and DDPG's models carried 4 robots better on
-# validation seeds); and DDPG and TD3 on the open arena (DDPG's 4-robot models so trained
-# carried 2 robots better on validation seeds, and a seed on which TD3 never learned 4 robots
-# stopped early with it).
+# validation seeds); and TD3 on 4 robots in the open arena too (a seed on which TD3 never learned
+# 4 robots stopped early with it). DDPG's 4-robot cells keep the paper's reward: trained with
+# the progress reward, the same three seeds carried 2 robots worse on validation seeds.
 training:
   dqn:  {config: configs/dqn-fast.yaml,  set: {episodes.count: 300},
          conditions: {fail50: {algorithm.progress_reward_per_m: 20}},
@@ -23,7 +23,7 @@ training:
          conditions: {fail50: {algorithm.progress_reward_per_m: 20}},
          kinds: {8r-open: {algorithm.progress_reward_per_m: 20}}}
   ddpg: {config: configs/ddpg-fast.yaml, set: {episodes.count: 300},
-         conditions: {open: {algorithm.progress_reward_per_m: 20}}}
+         kinds: {8r-open: {algorithm.progress_reward_per_m: 20}}}
   td3:  {config: configs/td3-fast.yaml,  set: {episodes.count: 300},
          conditions: {open: {algorithm.progress_reward_per_m: 20}}}
 conditions:
