@@ -226,7 +226,7 @@ def test_a_killed_study_continues_without_training_a_cell_twice(tmp_path):
     held_seeds = {r["seed"] for r in read_records(tests / "2r-open-holdout")}
     assert len(held_seeds) == 3 and not held_seeds & test_seeds  # another stream
     report = (out / "report.md").read_text()
-    assert "## The held-out stream" in report and "2 points: the held-out rate" in report
+    assert "## The held-out stream" in report and "2 points: the test rate lies inside" in report
     assert "holdout_success_rate" in (out / "results.csv").read_text().splitlines()[0]
 
 

@@ -323,8 +323,9 @@ def test_the_held_out_stream_stands_beside_each_test_and_survives_a_fresh_checko
     # Seed 0 tests at 450 / 500 and 100 / 500; held out at 90 / 100 and 30 / 100.
     low, high = (100 * x for x in wilson_interval(90, 100))
     assert f"| 90.0 % [{low:.1f}, {high:.1f}] | +0.0 |" in report
-    assert "2 points: the held-out rate lies inside the test rate's interval at 1; " \
-           "held-out − test has median +5.0 points, from +0.0 to +10.0." in report
+    assert "2 points: the test rate lies inside the held-out rate's interval (the wider, of " \
+           "fewer episodes) at 1; held-out − test has median +5.0 points, from +0.0 to +10.0." \
+           in report  # 20 % lies below 30 of 100's interval, [21.9, 39.6]
 
     seeded = tmp_path / "seeded"  # what a fresh checkout holds: results.json and the models
     shutil.copytree(out, seeded, ignore=shutil.ignore_patterns("cells", "*.png"))

@@ -3,7 +3,8 @@ held-out stream (Study.holdout), the episodes no run, selection or tuning of the
 
 The test seeds are fixed and public, and every model of the study is tested on them; a stream
 of a seed nobody trained, validated or tuned on says whether those seeds flatter the models.
-Both rates carry their 95 % Wilson interval over their own episodes.
+Both rates carry their 95 % Wilson interval over their own episodes; the held-out one, of
+fewer episodes, is the wider, so the section counts the test rates that fall inside it.
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ def table(study: Study, found: list[Cell], rows: list[dict[str, Any]]) -> list[s
             low, high = wilson_interval(held["successes"], held["episodes"])
             gap = (held["success_rate"] - row["success_rate"]) * 100
             gaps.append(gap)
-            inside += row["ci95_low"] <= held["success_rate"] <= row["ci95_high"]
+            inside += low <= row["success_rate"] <= high
             tested = percent(row["success_rate"], row["ci95_low"], row["ci95_high"])
             lines.append(f"| {cell.method.upper()}, {kind_words(study, cell.kind)}, seed "
                          f"{cell.seed} | {point_words(point)} | {tested} "
@@ -47,9 +48,9 @@ def table(study: Study, found: list[Cell], rows: list[dict[str, Any]]) -> list[s
             "stream).", ""]
     if not lines:
         return [*head, "No model is measured on it yet.", ""]
-    summary = (f"{len(gaps)} points: the held-out rate lies inside the test rate's interval at "
-               f"{inside}; held-out − test has median {statistics.median(gaps):+.1f} points, "
-               f"from {min(gaps):+.1f} to {max(gaps):+.1f}.")
+    summary = (f"{len(gaps)} points: the test rate lies inside the held-out rate's interval (the "
+               f"wider, of fewer episodes) at {inside}; held-out − test has median "
+               f"{statistics.median(gaps):+.1f} points, from {min(gaps):+.1f} to {max(gaps):+.1f}.")
     return [*head, summary, "",
             "| model | test point | test seeds [95 %] | held-out stream [95 %] | held-out − test |",
             "|---|---|---|---|---|", *lines, ""]
