@@ -45,7 +45,9 @@ def table(study: Study, found: list[Cell], rows: list[dict[str, Any]]) -> list[s
             f"{plan.stream_seed}: episodes that no training run (its early stop), no selection "
             "and no tuning of this study played, beside their rate on the test seeds. Each rate "
             "has its 95 % Wilson interval over its own episodes (docs/study.md, The held-out "
-            "stream).", ""]
+            "stream). Every model plays the same held-out episodes at a point, as it plays the "
+            "same test episodes, so where those episodes are harder or easier than the test's, "
+            "all models' differences move together.", ""]
     if not lines:
         return [*head, "No model is measured on it yet.", ""]
     summary = (f"{len(gaps)} points: the test rate lies inside the held-out rate's interval (the "
