@@ -83,7 +83,11 @@ class EpisodePlan:
     count: int = 20
     """Episodes to run in total, over all simulators."""
     robots: int = 4
-    """Robots attached to the cylinder in each episode."""
+    """Robots attached to the cylinder in each episode (with `robots_cycle`, the team size
+    the run validates and is named by)."""
+    robots_cycle: tuple[int, ...] = ()
+    """Team sizes the episodes take in turn (episode i has `robots_cycle[i % len]` robots),
+    to train one policy on several team sizes; empty: every episode has `robots`."""
     scenario: str = "open"
     """open, cylinders, gate (docs/task.md, Scenarios) or a plug-in's (docs/scenarios.md)."""
     obstacles: int = 0
@@ -387,6 +391,9 @@ def _check_episodes(plan: EpisodePlan) -> None:
     if plan.robots > MAX_ATTACHED_ROBOTS:
         raise ValueError(f"episodes.robots must be at most {MAX_ATTACHED_ROBOTS}, the most robots "
                          f"that fit around the cylinder, got {plan.robots}")
+    if not all(1 <= robots <= MAX_ATTACHED_ROBOTS for robots in plan.robots_cycle):
+        raise ValueError(f"episodes.robots_cycle: each team size must be in 1..{MAX_ATTACHED_ROBOTS}, "
+                         f"got {list(plan.robots_cycle)}")
     if not 0.0 <= plan.failure_max_fraction <= 1.0:
         raise ValueError("episodes.failure_max_fraction must be in [0, 1] (a share of the robots), "
                          f"got {plan.failure_max_fraction}")

@@ -66,7 +66,8 @@ class Director:
         return EpisodeSpec(
             env=env,
             seed=episode_seed(plan.seed_stream, self.run_seed, index),
-            robots=plan.robots,
+            robots=plan.robots_cycle[index % len(plan.robots_cycle)] if plan.robots_cycle
+            else plan.robots,
             scenario=plan.scenario,
             params=params,
             failure_max_fraction=plan.failure_max_fraction,

@@ -342,15 +342,14 @@ class LearnerServer:
     def _account(self, session: SimSession, step: Step) -> None:
         """Add the tick's mean rewards to each episode and record the episodes that ended.
 
-        The rows are those of the running envs, in env order, each with the plan's robots
-        (step_checks' status_transition and robot_count): one row-wise mean over them gives
-        each episode's, bit for bit. A FIRST's rewards are 0 (first_reward), so the sum is that
-        of the Steps after it.
+        The rows are those of the running envs, in env order, each with its episode's robots
+        (step_checks' status_transition and robot_count): the mean over each env's rows is its
+        episode's. A FIRST's rewards are 0 (first_reward), so the sum is that of the Steps
+        after it.
         """
         if self.director.stopped or not session.running.any():
             return
-        robots = self.director.plan.robots
-        session.returns[session.running] += step.reward.reshape(-1, robots).mean(axis=1)
+        session.returns[session.running] += per_env_means(step.reward, step.robots[session.running])
         for env in (step.status == DONE).nonzero()[0].tolist():
             if self.director.stopped:  # an episode's end stopped the run: the others are dropped
                 return
@@ -433,6 +432,18 @@ class LearnerServer:
         deadline = time.monotonic() - self.idle_timeout_s
         for identity in [i for i, s in self.sessions.items() if s.last_seen < deadline]:
             self._abort_session(identity, f"silent for {self.idle_timeout_s:.0f} s, dropped")
+
+
+def per_env_means(values: np.ndarray, robots: np.ndarray) -> np.ndarray:
+    """The mean of each env's rows of ``values``, the envs' rows one after another, ``robots``
+    rows each: as each env's own slice's mean, bit for bit, also where team sizes differ
+    (``episodes.robots_cycle``): one row-wise mean per team size."""
+    means = np.empty(len(robots))
+    starts = np.cumsum(robots) - robots
+    for size in np.unique(robots):
+        envs = np.flatnonzero(robots == size)
+        means[envs] = values[starts[envs, None] + np.arange(size)].mean(axis=1)
+    return means
 
 
 def agreed_version(hello: Hello, scenario: str = "open") -> int:

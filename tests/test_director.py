@@ -43,6 +43,22 @@ def test_director_hands_out_each_episode_once_and_reissues_aborted_ones():
     assert director.complete
 
 
+def test_a_robots_cycle_gives_each_episode_its_team_size_again_when_handed_out_again():
+    director = Director(EpisodePlan(count=5, robots=8, robots_cycle=(8, 4)), run_seed=5)
+    handed = [director.next_episode(env) for env in range(5)]
+    assert [spec.robots for _, spec in handed] == [8, 4, 8, 4, 8]
+    director.episode_aborted(3)
+    assert director.next_episode(0)[1].robots == 4
+    assert Director(EpisodePlan(count=2, robots=6), run_seed=5).next_episode(0)[1].robots == 6
+
+
+@pytest.mark.parametrize("cycle", [[0, 4], [4, 99]])
+def test_a_robots_cycle_the_world_cannot_hold_is_refused_naming_the_key(cycle):
+    with pytest.raises(ConfigError, match=r"episodes.robots_cycle: each team size must be in "
+                                          r"1\.\.\d+, .*got " + re.escape(str(cycle))):
+        load_config(None, {"episodes.robots_cycle": cycle})
+
+
 ADAPTIVE = EpisodePlan(count=1000, scenario="gate", gate_curriculum=GateCurriculum(
     enabled=True, start_m=6.0, end_m=5.0, step_m=0.5, narrow_on_success=0.75, success_window=4))
 

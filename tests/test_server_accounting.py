@@ -4,6 +4,8 @@ Steps, against each episode's own rows summed tick by tick here (its answers are
 
 from __future__ import annotations
 
+import pytest
+
 from learner.config import load_config
 from learner.controller import PolicyController
 from learner.director import Director
@@ -28,9 +30,10 @@ class Kept:
         pass
 
 
-def test_each_record_sums_its_own_envs_mean_reward_over_its_ticks_bit_for_bit():
-    config = load_config(None, {"episodes.count": 7, "episodes.robots": 3, "world.max_ticks": 40,
-                                "episodes.failure_max_fraction": 0.5})
+@pytest.mark.parametrize("teams", [{"episodes.robots": 3}, {"episodes.robots_cycle": [2, 8, 3]}])
+def test_each_record_sums_its_own_envs_mean_reward_over_its_ticks_bit_for_bit(teams):
+    config = load_config(None, {"episodes.count": 7, "world.max_ticks": 40,
+                                "episodes.failure_max_fraction": 0.5, **teams})
     kept = Kept()
     server = LearnerServer(endpoints=("tcp://127.0.0.1:0",), run_id="t", world=config.world,
                            director=Director(config.episodes, 0),
@@ -62,3 +65,6 @@ def test_each_record_sums_its_own_envs_mean_reward_over_its_ticks_bit_for_bit():
         server.close()
     got = {r.seed: (r.return_mean, r.ticks) for r in kept.records}
     assert got == expected and len(got) == 7
+    cycle = config.episodes.robots_cycle or (3,)
+    assert [r.robots for r in sorted(kept.records, key=lambda r: r.episode)] == [
+        cycle[index % len(cycle)] for index in range(7)]
