@@ -326,6 +326,9 @@ def test_the_held_out_stream_stands_beside_each_test_and_survives_a_fresh_checko
     assert "2 points: the test rate lies inside the held-out rate's interval (the wider, of " \
            "fewer episodes) at 1; held-out − test has median +5.0 points, from +0.0 to +10.0." \
            in report  # 20 % lies below 30 of 100's interval, [21.9, 39.6]
+    assert "- `dqn-4r-open-s0` at 4r-cyl4: 20.0 % on the test seeds lies outside the interval of " \
+           "its held-out rate, 30.0 % [21.9, 39.6]." in report
+    assert "`dqn-4r-open-s0` at 4r-cyl2: 90.0 %" not in report
 
     seeded = tmp_path / "seeded"  # what a fresh checkout holds: results.json and the models
     shutil.copytree(out, seeded, ignore=shutil.ignore_patterns("cells", "*.png"))

@@ -1,7 +1,9 @@
 """The report's caveats, drawn from the results alone so that none is forgotten: a model whose
 selected checkpoint validated below 90 %, a cell that never once succeeded in training, a cell
-whose checkpoints did not keep the 90 % one of them reached (tether.study.holding), and a test
-point whose seeds disagree by more than 20 points (one seed would have told another story).
+whose checkpoints did not keep the 90 % one of them reached (tether.study.holding), a test
+point whose seeds disagree by more than 20 points (one seed would have told another story), and
+a model whose test rate lies outside the interval of its rate on the held-out stream (the test
+seeds flatter it there, or shortchange it; tether.study.heldout).
 """
 
 from __future__ import annotations
@@ -9,6 +11,8 @@ from __future__ import annotations
 from typing import Any
 
 from tether.study import holding
+from tether.study.results import HOLDOUT_KEY, wilson_interval
+from tether.study.words import percent
 
 LOW_VALIDATION = 0.9
 """A selected checkpoint validating below this is a weak choice of model."""
@@ -40,4 +44,13 @@ def caveats(results: dict[str, Any]) -> list[str]:
             seeds = ", ".join(f"seed {s['seed']} {s['success_rate'] * 100:.1f} %" for s in point["seeds"])
             lines.append(f"{point['method'].upper()} {point['kind']} at {point['point']}: its seeds "
                          f"disagree by {point['seed_spread'] * 100:.1f} points ({seeds}).")
+    for row in results.get("rows", []):
+        held = row.get(HOLDOUT_KEY)
+        if not held:
+            continue
+        low, high = wilson_interval(held["successes"], held["episodes"])
+        if not low <= row["success_rate"] <= high:
+            lines.append(f"`{row['cell']}` at {row['point']}: {row['success_rate'] * 100:.1f} % on "
+                         f"the test seeds lies outside the interval of its held-out rate, "
+                         f"{percent(held['success_rate'], low, high)}.")
     return lines
