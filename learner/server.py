@@ -438,6 +438,8 @@ def per_env_means(values: np.ndarray, robots: np.ndarray) -> np.ndarray:
     """The mean of each env's rows of ``values``, the envs' rows one after another, ``robots``
     rows each: as each env's own slice's mean, bit for bit, also where team sizes differ
     (``episodes.robots_cycle``): one row-wise mean per team size."""
+    if (robots == robots[0]).all():  # one team size, as in every run without a cycle: per tick
+        return values.reshape(-1, robots[0]).mean(axis=1)
     means = np.empty(len(robots))
     starts = np.cumsum(robots) - robots
     for size in np.unique(robots):
